@@ -1,0 +1,160 @@
+"""The ``hdc-pin`` command line (see CONTRACTS.md).
+
+Exit codes: 0 done; 1 ran but the goal was not reached (``plan``) or a
+``verify`` threshold was exceeded; 2 bad input, with one line on stderr
+that names the problem and no output file created or overwritten.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from . import __version__
+from .exceptions import HdcPinError, ScenarioError
+
+
+class _ArgumentParser(argparse.ArgumentParser):
+    """argparse that reports a usage error as one line and exit code 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def _parse_target(text: str) -> tuple[float, float, float]:
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise ScenarioError("--target", f"expected X,Y,Z in metres, got {text!r}") from None
+    if len(values) != 3 or not all(math.isfinite(v) for v in values):
+        raise ScenarioError("--target", f"expected three finite numbers X,Y,Z, got {text!r}")
+    return values  # type: ignore[return-value]
+
+
+def _build_parser() -> argparse.ArgumentParser:
+    parser = _ArgumentParser(prog="hdc-pin", description="Reactionless path planning by holonomic distribution control.")
+    parser.add_argument("--version", action="version", version=f"hdc-pin {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_ArgumentParser)
+
+    p = sub.add_parser("simulate", help="roll out a given primitive sequence and write a plan file")
+    p.add_argument("scenario", type=Path)
+    p.add_argument("--segments", required=True, help='signed primitive:duration, e.g. "1:17.5,2:12.4,-3:1.1,0:7"')
+    p.add_argument("--out", required=True, type=Path, help="plan file to write (JSON)")
+    p.add_argument("--target", help="X,Y,Z: replaces the scenario's goal [m]")
+
+    p = sub.add_parser("primitives", help="list the primitives of a scenario's arm")
+    p.add_argument("scenario", type=Path)
+    p.add_argument("--json", action="store_true", help="print JSON rows")
+
+    p = sub.add_parser("verify", help="replay a plan through the full momentum equations")
+    p.add_argument("plan", type=Path)
+    p.add_argument("--substeps", type=int, default=1, help="Magnus steps per sample interval (default 1)")
+    p.add_argument("--max-attitude-deviation", type=float, help="exit 1 if the attitude deviation exceeds this [rad]")
+    p.add_argument("--max-position-error", type=float, help="exit 1 if the end effector misses the goal by more [m]")
+
+    p = sub.add_parser("bench", help="benchmarks")
+    bench = p.add_subparsers(dest="bench", required=True, parser_class=_ArgumentParser)
+    b = bench.add_parser("rollout", help="cost of a rate evaluation and of one evaluate, against the bare centroidal map")
+    b.add_argument("--json", action="store_true")
+    b.add_argument("--repeat", type=int, default=5, help="timing repeats; the best is kept")
+    return parser
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from .problem import Problem, parse_segments
+
+    target = _parse_target(args.target) if args.target else None
+    problem = Problem.from_scenario(args.scenario, target=target)
+    segments = parse_segments(args.segments)
+    for seg in segments:  # any primitive of the model, whatever the planner settings allow
+        if seg.primitive != 0:
+            problem.integrator.primitive(seg.primitive)
+    doc, report = problem.write_plan(
+        args.out,
+        [s.primitive for s in segments],
+        [s.duration for s in segments],
+        result={"source": "simulate"},
+    )
+    result = doc["result"]
+    print(
+        f"wrote {args.out}: {result['status']}, end-effector error {result['position_error']:.3g} m, "
+        f"joint-limit violation {result['joint_limit_violation']:.3g} rad, "
+        f"attitude deviation (replay) {result['attitude_deviation_max']:.3g} rad"
+    )
+    return 0
+
+
+def _cmd_primitives(args: argparse.Namespace) -> int:
+    from .problem import Problem
+
+    problem = Problem.from_scenario(args.scenario)
+    rows = [{"number": p.number, "joints": list(p.names)} for p in problem.primitives]
+    if args.json:
+        print(json.dumps(rows))
+    else:
+        print(f"{len(rows)} primitives ({problem.arm.m_b + 1} joints each, controlled axes {problem.arm.controlled_axes!r}):")
+        for row in rows:
+            print(f"  {row['number']:3d}  {', '.join(row['joints'])}")
+    return 0
+
+
+def _cmd_verify(args: argparse.Namespace) -> int:
+    from .plan import load_plan
+    from .verify import replay_plan
+
+    if args.substeps < 1:
+        raise ScenarioError("--substeps", f"must be >= 1, got {args.substeps}")
+    plan = load_plan(args.plan)
+    report = replay_plan(plan, substeps=args.substeps).report
+    print(json.dumps(report, indent=2))
+    failed = (args.max_attitude_deviation is not None and report["attitude_deviation_max"] > args.max_attitude_deviation) or (
+        args.max_position_error is not None and report["end_effector_error_to_goal"] > args.max_position_error
+    )
+    return 1 if failed else 0
+
+
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from .bench import bench_rollout, format_rollout_table
+
+    rows = bench_rollout(repeat=args.repeat)
+    print(json.dumps(rows, indent=2) if args.json else format_rollout_table(rows))
+    return 0
+
+
+_COMMANDS = {
+    "simulate": _cmd_simulate,
+    "primitives": _cmd_primitives,
+    "verify": _cmd_verify,
+    "bench": _cmd_bench,
+}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; returns the exit code."""
+    parser = _build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as e:  # --help, --version, usage errors
+        return int(e.code or 0)
+    try:
+        return _COMMANDS[args.command](args)
+    except HdcPinError as e:
+        message = " ".join(str(e).split())  # one line, whatever the cause
+        print(f"hdc-pin: error: {message}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("hdc-pin: interrupted", file=sys.stderr)
+        return 130
+
+
+def main_entry() -> None:
+    """Console-script entry point: ``sys.exit(main())``."""
+    sys.exit(main())
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main_entry()

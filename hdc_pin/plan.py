@@ -1,0 +1,275 @@
+"""Plan files (JSON, format ``hdc-pin-plan``, version 1; see CONTRACTS.md).
+
+A plan holds everything needed to check it without the scenario: the URDF
+it was made on (path relative to the plan file), the planned and locked
+joints, start, goal, the segments ``(P, T)``, the dense trajectory and a
+``result`` block. Files are written atomically (temporary file in the same
+folder, then ``os.replace``) and validated on load.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import os
+import tempfile
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .exceptions import PlanFileError
+from .rollout import Segment, Trajectory
+
+FORMAT = "hdc-pin-plan"
+VERSION = 1
+
+
+@dataclass(frozen=True, eq=False)
+class Plan:
+    """A loaded, validated plan file.
+
+    Attributes:
+        path: The plan file.
+        data: The whole JSON document.
+        urdf_path: Resolved path of ``robot.urdf``.
+        end_effector, joints, controlled_axes, locked_joints: From ``robot``.
+        joint_limits: (n, 2) [rad] or None when the file has none (use the URDF's).
+        start: (n,) [rad].
+        goal: (3,) world frame [m].
+        tolerance: [m].
+        segments: The signed ``(P, T)`` segments.
+        time, joints_path, joint_velocities, base_position, base_orientation_xyzw,
+        end_effector_path, segment_index: The trajectory arrays.
+    """
+
+    path: Path
+    data: dict
+    urdf_path: Path
+    end_effector: str
+    joints: tuple[str, ...]
+    controlled_axes: str
+    locked_joints: dict[str, float]
+    joint_limits: np.ndarray | None
+    start: np.ndarray
+    goal: np.ndarray
+    tolerance: float
+    segments: tuple[Segment, ...]
+    time: np.ndarray
+    joints_path: np.ndarray
+    joint_velocities: np.ndarray
+    base_position: np.ndarray
+    base_orientation_xyzw: np.ndarray
+    end_effector_path: np.ndarray
+    segment_index: np.ndarray
+
+    @property
+    def result(self) -> dict:
+        """The ``result`` block (may be empty)."""
+        return self.data.get("result", {})
+
+
+def build_plan(
+    *,
+    plan_path: Path,
+    urdf_path: Path,
+    end_effector: str,
+    joints: Sequence[str],
+    controlled_axes: str,
+    locked_joints: dict[str, float],
+    joint_limits: np.ndarray,
+    start: np.ndarray,
+    goal: np.ndarray,
+    tolerance: float,
+    segments: Sequence[Segment],
+    primitive_joints: dict[int, Sequence[str]],
+    trajectory: Trajectory,
+    rollout: dict[str, Any],
+    result: dict[str, Any],
+) -> dict:
+    """The JSON document of a plan (``robot.urdf`` made relative to the plan's folder)."""
+    try:
+        urdf = os.path.relpath(urdf_path, Path(plan_path).resolve().parent)
+    except ValueError:  # another drive on Windows
+        urdf = str(urdf_path)
+    seg_rows = []
+    for seg in segments:
+        i = abs(seg.primitive)
+        seg_rows.append(
+            {
+                "primitive": i,
+                "joints": list(primitive_joints[i]) if i else [],
+                "direction": (seg.primitive > 0) - (seg.primitive < 0),
+                "duration": seg.duration,
+            }
+        )
+    return {
+        "format": FORMAT,
+        "version": VERSION,
+        "robot": {
+            "urdf": urdf,
+            "end_effector": end_effector,
+            "joints": list(joints),
+            "controlled_axes": controlled_axes,
+            "locked_joints": dict(locked_joints),
+            "joint_limits": np.asarray(joint_limits).tolist(),
+        },
+        "start": {"joints": np.asarray(start).tolist()},
+        "goal": {"position": np.asarray(goal).tolist(), "tolerance": tolerance},
+        "segments": seg_rows,
+        "rollout": rollout,
+        "trajectory": {
+            "time": trajectory.time.tolist(),
+            "joints": trajectory.joints.tolist(),
+            "joint_velocities": trajectory.joint_velocities.tolist(),
+            "base_position": trajectory.base_position.tolist(),
+            "base_orientation_xyzw": trajectory.base_orientation_xyzw.tolist(),
+            "end_effector": trajectory.end_effector.tolist(),
+            "segment": trajectory.segment.tolist(),
+        },
+        "result": result,
+    }
+
+
+def write_atomically(path: str | Path, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file and a rename.
+
+    The target is either left as it was or replaced whole; parent folders
+    are created.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes it private; a plan is an ordinary file
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+
+
+def write_plan(path: str | Path, plan: dict) -> None:
+    """Write a plan document atomically (strict JSON: no NaN or infinity)."""
+    write_atomically(path, json.dumps(plan, allow_nan=False, separators=(",", ":")) + "\n")
+
+
+# -- loading -------------------------------------------------------------------
+
+
+def _get(doc: dict, key: str, kind: type | tuple[type, ...], path: Path) -> Any:
+    node: Any = doc
+    for part in key.split("."):
+        if not isinstance(node, dict) or part not in node:
+            raise PlanFileError(path, f"missing {key}")
+        node = node[part]
+    if not isinstance(node, kind) or isinstance(node, bool) and kind is not bool:
+        raise PlanFileError(path, f"{key} has the wrong type")
+    return node
+
+
+def _array(doc: dict, key: str, shape: tuple[int | None, ...], path: Path) -> np.ndarray:
+    raw = _get(doc, key, list, path)
+    try:
+        a = np.asarray(raw, dtype=float)
+    except (TypeError, ValueError):
+        raise PlanFileError(path, f"{key} is not a numeric array of consistent shape") from None
+    if a.ndim != len(shape) or any(s is not None and s != d for s, d in zip(shape, a.shape)):
+        want = "x".join("N" if s is None else str(s) for s in shape)
+        raise PlanFileError(path, f"{key} has shape {'x'.join(map(str, a.shape))}, expected {want}")
+    if not np.all(np.isfinite(a)):
+        raise PlanFileError(path, f"{key} has non-finite values")
+    return a
+
+
+def load_plan(path: str | Path) -> Plan:
+    """Read and validate a plan file.
+
+    Raises:
+        PlanFileError: Missing, truncated or foreign file, another version,
+            inconsistent arrays, or a URDF that no longer exists.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise PlanFileError(path, "plan file not found") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise PlanFileError(path, f"cannot read plan file ({e})") from None
+    try:
+        doc = json.loads(text)
+    except json.JSONDecodeError as e:
+        raise PlanFileError(path, f"not valid JSON, truncated or corrupt ({e.msg} at line {e.lineno})") from None
+    return parse_plan(doc, path)
+
+
+def parse_plan(doc: Any, path: str | Path) -> Plan:
+    """Validate a plan document; ``path`` is where it lives (``robot.urdf`` is relative to it).
+
+    Raises:
+        PlanFileError: As :func:`load_plan`.
+    """
+    path = Path(path)
+    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
+        raise PlanFileError(path, f"not an {FORMAT} file")
+    if doc.get("version") != VERSION:
+        raise PlanFileError(path, f"unsupported plan version {doc.get('version')!r} (this hdc-pin reads {VERSION})")
+
+    joints = tuple(_get(doc, "robot.joints", list, path))
+    if not joints or not all(isinstance(j, str) for j in joints):
+        raise PlanFileError(path, "robot.joints must be a non-empty list of names")
+    n = len(joints)
+    urdf = Path(_get(doc, "robot.urdf", str, path))
+    urdf_path = (urdf if urdf.is_absolute() else path.resolve().parent / urdf).resolve()
+    if not urdf_path.is_file():
+        raise PlanFileError(path, f"robot.urdf {str(urdf_path)!r} not found")
+    locked = _get(doc, "robot.locked_joints", dict, path) if "locked_joints" in doc["robot"] else {}
+    limits = _array(doc, "robot.joint_limits", (n, 2), path) if "joint_limits" in doc["robot"] else None
+
+    segments = []
+    for k, row in enumerate(_get(doc, "segments", list, path)):
+        try:
+            primitive, direction, duration = int(row["primitive"]), int(row["direction"]), float(row["duration"])
+        except (KeyError, TypeError, ValueError):
+            raise PlanFileError(path, f"segments[{k}] is malformed") from None
+        if primitive < 0 or direction not in (-1, 0, 1) or not math.isfinite(duration) or duration < 0:
+            raise PlanFileError(path, f"segments[{k}] has invalid values")
+        segments.append(Segment(primitive * (direction or 1) if primitive else 0, duration))
+
+    time = _array(doc, "trajectory.time", (None,), path)
+    N = time.size
+    if N < 2:
+        raise PlanFileError(path, "trajectory needs at least 2 samples")
+    if np.any(np.diff(time) < 0):
+        raise PlanFileError(path, "trajectory.time decreases")
+    segment_index = _array(doc, "trajectory.segment", (N,), path).astype(int) if "segment" in doc["trajectory"] else np.zeros(N, dtype=int)
+    return Plan(
+        path=path,
+        data=doc,
+        urdf_path=urdf_path,
+        end_effector=_get(doc, "robot.end_effector", str, path),
+        joints=joints,
+        controlled_axes=_get(doc, "robot.controlled_axes", str, path),
+        locked_joints={str(k): float(v) for k, v in locked.items()},
+        joint_limits=limits,
+        start=_array(doc, "start.joints", (n,), path),
+        goal=_array(doc, "goal.position", (3,), path),
+        tolerance=float(_get(doc, "goal.tolerance", (int, float), path)),
+        segments=tuple(segments),
+        time=time,
+        joints_path=_array(doc, "trajectory.joints", (N, n), path),
+        joint_velocities=_array(doc, "trajectory.joint_velocities", (N, n), path),
+        base_position=_array(doc, "trajectory.base_position", (N, 3), path),
+        base_orientation_xyzw=_array(doc, "trajectory.base_orientation_xyzw", (N, 4), path),
+        end_effector_path=_array(doc, "trajectory.end_effector", (N, 3), path),
+        segment_index=segment_index,
+    )

@@ -1,0 +1,430 @@
+"""Roll out a primitive sequence ``(P, T)``: the paper's section IV, steps 1-7.
+
+Segment ``j`` actuates the signed primitive ``P^j`` for ``T^j`` units of its
+parameter ``tau`` (the other joints locked):
+
+    d phi^a / d tau = f(phi^a)          (primitives.make_rate_function)
+
+integrated with classical RK4, steps of at most ``max_step`` [rad of joint
+motion], shortened where the curve bends sharply (near a singular
+configuration of the primitive) by an error estimate that costs no extra
+evaluation: the FSAL third-order companion of RK4,
+
+    y3 = y + h/6 (k1 + 2 k2 + 2 k3 + k5),   k5 = f(y4) (the next step's k1)
+    err = |y4 - y3|_inf = h/6 |k4 - k5|_inf,
+
+is accepted when ``err <= tolerance``; the next step is
+``h * max(0.2, 0.9 (tolerance/err)^(1/4))`` (doubled when ``err < tolerance/16``),
+at most ``max_step``.
+Since RK4's own local error is one order higher than ``err``, the actual
+error stays well below the tolerance. In ``unit`` mode ``tau`` is the
+joint-space arc length [rad] and also the time [s] (unit joint speed); in
+``paper`` mode ``tau`` is time [s].
+
+No base integration is needed: with zero linear momentum the system CoM
+``c_0`` is fixed, and with the attitude held at identity
+
+    r_b(phi)          = c_0 - (c - r_b)(phi)      base position, world frame
+    p_ee,world(phi)   = c_0 + (p_ee - c)(phi)     end effector, world frame
+
+where the bracketed vectors are computed with the base at the origin.
+
+An optional smooth time scaling (``time_scaling="smooth"``) maps the time
+``t`` of a segment of duration ``T`` to ``tau = T sigma(t/T)`` with the
+quintic ``sigma(u) = 10u^3 - 15u^4 + 6u^5``: rest to rest at every switch,
+the same curve (only the speed along it changes), so the path and its
+reactionlessness are exactly those of the constant-speed rollout.
+
+This is the only module that integrates the arm motion.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from math import sqrt
+from operator import sub
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .exceptions import ScenarioError, SingularPrimitive
+from .model import FloatingArm, ee_and_com_in_base
+from .primitives import RATE_MODES, Primitive, RateFunction, enumerate_primitives, make_rate_function, rate_bound
+
+TIME_SCALINGS = ("constant", "smooth")
+#: Peak of sigma'(u) for the quintic time scaling (at u = 1/2).
+_SMOOTH_PEAK_RATE = 1.875
+
+
+@dataclass(frozen=True)
+class Segment:
+    """One slot of ``(P, T)``: a signed primitive number (0 = stay) and a duration [s]."""
+
+    primitive: int
+    duration: float
+
+
+@dataclass(frozen=True)
+class RolloutOptions:
+    """How a sequence is integrated.
+
+    Attributes:
+        max_step: Largest RK4 step, in joint motion [rad] (unit mode: arc).
+        tolerance: Local error bound of one step (the estimate above) [rad].
+        rate_mode: ``"unit"`` or ``"paper"`` (see :mod:`hdc_pin.primitives`).
+        xi: The paper's ``xi`` (m_b + 1,), needed in paper mode.
+        time_scaling: ``"constant"`` (the paper's constant ``xi``) or ``"smooth"``.
+        sample_spacing: Dense output: largest joint motion between samples [rad].
+    """
+
+    max_step: float = 0.1
+    tolerance: float = 1e-9
+    rate_mode: str = "unit"
+    xi: tuple[float, ...] | None = None
+    time_scaling: str = "constant"
+    sample_spacing: float = 0.01
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.max_step) and self.max_step > 0):
+            raise ScenarioError("planner.step", f"must be a positive number, got {self.max_step!r}")
+        if not (math.isfinite(self.tolerance) and self.tolerance > 0):
+            raise ScenarioError("planner.step_tolerance", f"must be a positive number, got {self.tolerance!r}")
+        if self.rate_mode not in RATE_MODES:
+            raise ScenarioError("planner.rate_mode", f"must be one of {RATE_MODES}, got {self.rate_mode!r}")
+        if self.rate_mode == "paper":
+            if self.xi is None or not all(math.isfinite(v) for v in self.xi) or not any(self.xi):
+                raise ScenarioError("planner.xi", "paper rate mode needs a finite, non-zero xi")
+        if self.time_scaling not in TIME_SCALINGS:
+            raise ScenarioError("planner.time_scaling", f"must be one of {TIME_SCALINGS}, got {self.time_scaling!r}")
+        if not (math.isfinite(self.sample_spacing) and 0 < self.sample_spacing <= 0.01):
+            raise ScenarioError("sample_spacing", "must be in (0, 0.01] rad")
+
+
+@dataclass(frozen=True, eq=False)
+class RolloutEnd:
+    """End state of a rollout, as the planner needs it.
+
+    Attributes:
+        joints: (n,) final joint values [rad].
+        ee_world: (3,) final end-effector position, world frame [m].
+        violation: Largest joint-limit excess over all RK4 nodes [rad] (0 inside).
+        margin: Smallest distance to a joint limit over all nodes [rad] (< 0 outside).
+        singular: Number of the primitive that became singular (path stopped there), else None.
+        rate_evaluations: Number of calls of a rate function.
+    """
+
+    joints: np.ndarray
+    ee_world: np.ndarray
+    violation: float
+    margin: float
+    singular: int | None
+    rate_evaluations: int
+
+
+@dataclass(frozen=True, eq=False)
+class Trajectory:
+    """Dense samples of the whole motion (the plan file's ``trajectory``).
+
+    No joint moves more than ``sample_spacing`` between consecutive samples and
+    every segment boundary is a sample. Where the joint velocity jumps (a
+    switch at constant speed) the boundary is stored twice, at the same time
+    and configuration: once with the velocity that ends a segment and once
+    with the one that starts the next.
+
+    Attributes:
+        time: (N,) [s].
+        joints: (N, n) [rad].
+        joint_velocities: (N, n) [rad/s].
+        base_position: (N, 3) world frame [m].
+        base_orientation_xyzw: (N, 4) unit quaternions (identity: attitude held).
+        end_effector: (N, 3) world frame [m].
+        segment: (N,) index of the segment each sample belongs to.
+        violation: Largest joint-limit excess over the samples [rad].
+        margin: Smallest distance to a joint limit over the samples [rad].
+    """
+
+    time: np.ndarray
+    joints: np.ndarray
+    joint_velocities: np.ndarray
+    base_position: np.ndarray
+    base_orientation_xyzw: np.ndarray
+    end_effector: np.ndarray
+    segment: np.ndarray
+    violation: float
+    margin: float
+
+
+def smooth_profile(u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Quintic rest-to-rest ``sigma(u)`` and ``sigma'(u)`` for ``u`` in [0, 1]."""
+    u = np.asarray(u, dtype=float)
+    return u**3 * (10 - 15 * u + 6 * u**2), 30 * u**2 * (1 - u) ** 2
+
+
+@dataclass(eq=False)
+class PathIntegrator:
+    """Integrates primitive sequences of one arm from one start configuration.
+
+    Args:
+        arm: The floating arm.
+        start: (n,) start joint values [rad].
+        options: Integration options.
+    """
+
+    arm: FloatingArm
+    start: np.ndarray
+    options: RolloutOptions = field(default_factory=RolloutOptions)
+
+    def __post_init__(self) -> None:
+        self.start = np.asarray(self.start, dtype=float).copy()
+        self.data = self.arm.create_data()
+        self.q_work = self.arm.configuration(self.start)
+        self.primitives: tuple[Primitive, ...] = enumerate_primitives(self.arm)
+        ee, com = ee_and_com_in_base(self.arm, self.data, self.q_work)
+        self.com_world = com  #: c_0: the base starts at the world origin
+        self.ee_start_world = ee
+        self._rates: dict[int, RateFunction] = {}
+        self._lower = self.arm.lower.tolist()
+        self._upper = self.arm.upper.tolist()
+        self._speed = rate_bound(self.options.rate_mode, self.options.xi)
+
+    # -- building blocks ---------------------------------------------------------
+
+    def rate_function(self, signed_primitive: int) -> RateFunction:
+        """The fast rate function of a signed primitive (cached)."""
+        fn = self._rates.get(signed_primitive)
+        if fn is None:
+            primitive = self.primitive(signed_primitive)
+            fn = make_rate_function(
+                self.arm,
+                self.data,
+                self.q_work,
+                primitive,
+                1 if signed_primitive > 0 else -1,
+                self.options.rate_mode,
+                self.options.xi,
+            )
+            self._rates[signed_primitive] = fn
+        return fn
+
+    def primitive(self, signed_primitive: int) -> Primitive:
+        """The primitive of a signed number ``+-i`` (i >= 1)."""
+        i = abs(int(signed_primitive))
+        if not 1 <= i <= len(self.primitives):
+            raise ScenarioError("segments", f"primitive {signed_primitive} out of range -{len(self.primitives)}..{len(self.primitives)}")
+        return self.primitives[i - 1]
+
+    def ee_and_base_in_world(self, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """End effector and base position in the world frame [m] at joints ``phi``."""
+        q = self.arm.configuration(phi, out=self.q_work)
+        ee, com = ee_and_com_in_base(self.arm, self.data, q)
+        return self.com_world + ee - com, self.com_world - com
+
+    def _check(self, segments: Sequence[Segment]) -> None:
+        for k, seg in enumerate(segments):
+            if not math.isfinite(seg.duration) or seg.duration < 0:
+                raise ScenarioError("segments", f"segment {k + 1}: duration must be finite and >= 0, got {seg.duration}")
+            if seg.primitive != 0:
+                self.primitive(seg.primitive)
+
+    def _advance(
+        self,
+        signed_primitive: int,
+        y: list[float],
+        k1: tuple[float, ...] | None,
+        length: float,
+        h_max: float,
+        track=None,
+    ) -> tuple[list[float], tuple[float, ...], int]:
+        """Integrate one primitive over ``length`` of its parameter with adaptive RK4.
+
+        Args:
+            signed_primitive: The signed primitive.
+            y: Actuated joint values at the start (``q_work`` must hold the others).
+            k1: The rate at ``y`` if known (saves an evaluation), else None.
+            length: Parameter span to cover [rad or s].
+            h_max: Largest step [same unit].
+            track: Optional ``[mins, maxs]`` of the actuated values, updated in place
+                at every accepted node.
+
+        Returns:
+            Values at the end, the rate there, and the number of rate evaluations.
+
+        Raises:
+            SingularPrimitive: The step fell below ``1e-9 h_max`` (the curve ends at a
+                singular configuration); its ``joints`` are the actuated values reached.
+        """
+        rate = self.rate_function(signed_primitive)
+        tol = self.options.tolerance
+        evaluations = 0
+        if k1 is None:
+            k1 = rate(y, y, 0.0)
+            evaluations += 1
+        t, h = 0.0, h_max
+        h_min = 1e-9 * h_max
+        while t < length:
+            last = h >= length - t
+            if last:
+                h = length - t
+            half = 0.5 * h
+            k2 = rate(y, k1, half)
+            k3 = rate(y, k2, half)
+            k4 = rate(y, k3, h)
+            sixth = h / 6.0
+            y4 = [a + sixth * (b1 + 2.0 * (b2 + b3) + b4) for a, b1, b2, b3, b4 in zip(y, k1, k2, k3, k4)]
+            k5 = rate(y4, y4, 0.0)
+            evaluations += 4
+            err = sixth * max(map(abs, map(sub, k4, k5)))
+            if err <= tol:
+                t = length if last else t + h
+                y, k1 = y4, k5
+                if track is not None:
+                    track[0] = list(map(min, track[0], y))
+                    track[1] = list(map(max, track[1], y))
+                if err < 0.0625 * tol:  # (1/16)^(1/4) = 1/2: the step may double
+                    h = min(h_max, 2.0 * h)
+                    continue
+            elif h <= h_min:
+                raise SingularPrimitive(abs(signed_primitive), np.asarray(y))
+            h = min(h_max, h * max(0.2, 0.9 * sqrt(sqrt(tol / err))))
+        return y, k1, evaluations
+
+    # -- fast rollout for the planner ---------------------------------------------
+
+    def end_state(self, segments: Sequence[Segment]) -> RolloutEnd:
+        """Integrate ``segments`` from the start; end point and joint-limit figures.
+
+        Limits are checked at every RK4 node of the whole path. A singular
+        primitive ends the path where it became singular.
+        """
+        self._check(segments)
+        arm = self.arm
+        phi = self.start.tolist()
+        lower, upper = self._lower, self._upper
+        lo_seen = list(phi)
+        hi_seen = list(phi)
+        evaluations = 0
+        singular = None
+        step_limit = self.options.max_step / self._speed
+        for seg in segments:
+            if seg.primitive == 0 or seg.duration == 0.0:
+                continue
+            joints = self.primitive(seg.primitive).joints
+            arm.configuration(phi, out=self.q_work)  # locked joints at their current value
+            y = [phi[j] for j in joints]
+            extremes = [[lo_seen[j] for j in joints], [hi_seen[j] for j in joints]]
+            try:
+                y, _, count = self._advance(seg.primitive, y, None, seg.duration, step_limit, extremes)
+                evaluations += count
+            except SingularPrimitive as e:
+                singular = seg.primitive
+                y = e.joints.tolist() if e.joints.size == len(joints) else y
+            for i, j in enumerate(joints):
+                phi[j] = y[i]
+                lo_seen[j] = extremes[0][i]
+                hi_seen[j] = extremes[1][i]
+            if singular is not None:
+                break
+        phi_end = np.array(phi)
+        ee, _ = self.ee_and_base_in_world(phi_end)
+        margin = min(min(a - lo for a, lo in zip(lo_seen, lower)), min(hi - b for b, hi in zip(hi_seen, upper)))
+        return RolloutEnd(
+            joints=phi_end,
+            ee_world=ee,
+            violation=max(0.0, -margin),
+            margin=margin,
+            singular=singular,
+            rate_evaluations=evaluations,
+        )
+
+    # -- dense rollout for the plan file ------------------------------------------
+
+    def trajectory(self, segments: Sequence[Segment]) -> Trajectory:
+        """Dense samples of the whole motion (see :class:`Trajectory`).
+
+        Each segment is integrated with one RK4 step between consecutive
+        samples (at most ``sample_spacing`` of joint motion, finer than the
+        planning step), so this is also the accurate reference rollout.
+
+        Raises:
+            SingularPrimitive: A primitive becomes singular along the path.
+        """
+        self._check(segments)
+        opts = self.options
+        n = self.arm.n
+        phi = self.start.copy()
+        t0 = 0.0
+        times: list[float] = [0.0]
+        joints: list[np.ndarray] = [phi.copy()]
+        rates: list[np.ndarray] = [np.zeros(n)]
+        owner: list[int] = [0]
+        for k, seg in enumerate(segments):
+            if seg.duration == 0.0:
+                continue
+            if seg.primitive == 0:
+                t_seg, phi_seg, v_seg = np.array([0.0, seg.duration]), np.array([phi, phi]), np.zeros((2, n))
+            else:
+                t_seg, phi_seg, v_seg = self._dense_segment(seg, phi)
+            # Join at the boundary: keep both samples only if the velocity jumps.
+            if np.array_equal(v_seg[0], rates[-1]):
+                owner[-1] = k
+                t_seg, phi_seg, v_seg = t_seg[1:], phi_seg[1:], v_seg[1:]
+            times.extend((t0 + t_seg).tolist())
+            joints.extend(phi_seg)
+            rates.extend(v_seg)
+            owner.extend([k] * len(t_seg))
+            t0 += seg.duration
+            phi = phi_seg[-1].copy() if len(phi_seg) else phi
+        if len(times) == 1:  # a motion with no segment: start = end
+            times.append(0.0)
+            joints.append(phi.copy())
+            rates.append(np.zeros(n))
+            owner.append(0)
+        joint_array = np.array(joints)
+        ee = np.empty((len(times), 3))
+        base = np.empty((len(times), 3))
+        for i, p in enumerate(joint_array):
+            ee[i], base[i] = self.ee_and_base_in_world(p)
+        quat = np.zeros((len(times), 4))
+        quat[:, 3] = 1.0
+        margin = float(np.min(self.arm.limit_margin(joint_array)))
+        return Trajectory(
+            time=np.array(times),
+            joints=joint_array,
+            joint_velocities=np.array(rates),
+            base_position=base,
+            base_orientation_xyzw=quat,
+            end_effector=ee,
+            segment=np.array(owner, dtype=int),
+            violation=max(0.0, -margin),
+            margin=margin,
+        )
+
+    def _dense_segment(self, seg: Segment, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Samples (time, joints, joint velocities) of one moving segment, from its start."""
+        opts = self.options
+        joints = list(self.primitive(seg.primitive).joints)
+        smooth = opts.time_scaling == "smooth"
+        peak = _SMOOTH_PEAK_RATE if smooth else 1.0
+        T = seg.duration
+        # |d phi_i / d t| <= speed * peak, so this many intervals keep each under sample_spacing.
+        count = max(1, math.ceil(T * self._speed * peak / opts.sample_spacing - 1e-9))
+        u = np.linspace(0.0, 1.0, count + 1)
+        if smooth:
+            sigma, dsigma = smooth_profile(u)
+            tau = T * sigma
+        else:
+            tau, dsigma = T * u, np.ones_like(u)
+        self.arm.configuration(phi, out=self.q_work)
+        out_phi = np.repeat(phi[None, :], count + 1, axis=0)
+        out_v = np.zeros((count + 1, self.arm.n))
+        y = [phi[j] for j in joints]
+        rate = self.rate_function(seg.primitive)
+        k1 = rate(y, y, 0.0)
+        out_v[0, joints] = np.multiply(k1, dsigma[0])
+        h_max = min(opts.max_step / self._speed, float(np.max(np.diff(tau))))
+        for i in range(count):
+            y, k1, _ = self._advance(seg.primitive, y, k1, tau[i + 1] - tau[i], h_max)
+            out_phi[i + 1, joints] = y
+            out_v[i + 1, joints] = np.multiply(k1, dsigma[i + 1])
+        return T * u, out_phi, out_v

@@ -1,0 +1,177 @@
+"""Independent replay of a plan: is it really reactionless?
+
+The planner never integrates the base: it assumes the attitude is held and
+places the base through the fixed CoM. This module assumes nothing of the
+kind. From the plan's samples alone (joints, joint velocities, times) it
+
+1. interpolates the joints between samples with cubic Hermite polynomials
+   (values and stored velocities at both ends, so the replayed joint motion
+   matches the plan to O(dt^4) and its velocity to O(dt^3)),
+2. at each Gauss point solves the full base twist ``xi = [v_b, w_b]`` from
+   all six zero-momentum equations ``A_g[:, :6] xi = -A_g[:, arm] qdot``
+   (:func:`hdc_pin.momentum.solve_base_twist`), not only the held rows,
+3. integrates the base pose on SE(3) with the fourth-order Magnus step
+
+       Omega = dt/2 (xi_1 + xi_2) + sqrt(3)/12 dt^2 [xi_1, xi_2],
+       q_base <- pin.integrate(q_base, Omega)
+
+   (two-point Gauss-Legendre; ``[., .]`` is the se(3) bracket),
+4. measures the base attitude deviation ``|log3 R(t)|`` [rad] (and per axis),
+   the end effector from forward kinematics of the integrated pose against
+   the plan's samples and the goal, the CoM drift and the joint-limit margin.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from .model import FloatingArm, load_floating_arm
+from .momentum import solve_base_twist
+from .plan import Plan
+
+_GAUSS = (0.5 - math.sqrt(3) / 6, 0.5 + math.sqrt(3) / 6)
+_MAGNUS = math.sqrt(3) / 12
+
+
+@dataclass(frozen=True, eq=False)
+class Replay:
+    """Result of :func:`replay_plan`.
+
+    Attributes:
+        time: (N,) sample times [s].
+        attitude_deviation: (N,) ``|log3 R|`` of the base at each sample [rad].
+        attitude_log: (N, 3) ``log3 R`` components, world axes [rad].
+        base_position: (N, 3) integrated base position [m].
+        end_effector: (N, 3) end effector from the integrated pose [m].
+        com_drift: (N,) distance of the CoM from its start [m].
+        base_angular_velocity_max: Largest ``|w_b|`` at the Gauss points [rad/s].
+        report: The scalar figures (see :func:`replay_plan`).
+    """
+
+    time: np.ndarray
+    attitude_deviation: np.ndarray
+    attitude_log: np.ndarray
+    base_position: np.ndarray
+    end_effector: np.ndarray
+    com_drift: np.ndarray
+    base_angular_velocity_max: float
+    report: dict
+
+
+def arm_of_plan(plan: Plan) -> FloatingArm:
+    """The floating arm a plan was made on (from its URDF, joints and limits)."""
+    limits = None if plan.joint_limits is None else [tuple(row) for row in plan.joint_limits]
+    return load_floating_arm(
+        plan.urdf_path,
+        plan.end_effector,
+        plan.controlled_axes,
+        joints=plan.joints,
+        joint_limits=limits,
+        locked_values=plan.locked_joints,
+    )
+
+
+def _hermite(p0: np.ndarray, p1: np.ndarray, v0: np.ndarray, v1: np.ndarray, dt: float, s: float):
+    """Cubic Hermite value and derivative at fraction ``s`` of an interval of length ``dt``."""
+    s2, s3 = s * s, s * s * s
+    h00, h10, h01, h11 = 2 * s3 - 3 * s2 + 1, s3 - 2 * s2 + s, -2 * s3 + 3 * s2, s3 - s2
+    d00, d10, d01, d11 = 6 * s2 - 6 * s, 3 * s2 - 4 * s + 1, -6 * s2 + 6 * s, 3 * s2 - 2 * s
+    value = h00 * p0 + h10 * dt * v0 + h01 * p1 + h11 * dt * v1
+    rate = (d00 * p0 + d01 * p1) / dt + d10 * v0 + d11 * v1
+    return value, rate
+
+
+def replay_plan(plan: Plan, substeps: int = 1) -> Replay:
+    """Replay a plan through the full momentum equations; see the module docstring.
+
+    Args:
+        plan: A loaded plan.
+        substeps: Magnus steps per sample interval.
+
+    Returns:
+        The replay, whose ``report`` holds ``attitude_deviation_max`` [rad],
+        ``attitude_deviation_max_per_axis`` (3,) [rad], ``base_angular_velocity_max``
+        [rad/s], ``end_effector_error_to_goal`` [m], ``end_effector_error_to_plan_end``
+        [m], ``end_effector_error_along_path_max`` [m], ``base_position_error_max`` [m],
+        ``com_drift_max`` [m], ``joint_limit_margin`` [rad] and ``joint_limit_violation``
+        [rad], ``goal_reached`` (error to goal <= tolerance).
+    """
+    if substeps < 1:
+        raise ValueError("substeps must be >= 1")
+    arm = arm_of_plan(plan)
+    model, data = arm.model, arm.create_data()
+    t, phi, dphi = plan.time, plan.joints_path, plan.joint_velocities
+    N = t.size
+    q = arm.configuration(phi[0])  # base at the world origin, identity attitude
+    com0 = pin.centerOfMass(model, data, q).copy()
+    v = np.zeros(model.nv)
+    attitude_log = np.zeros((N, 3))
+    base_position = np.zeros((N, 3))
+    ee = np.zeros((N, 3))
+    com_drift = np.zeros(N)
+    w_max = 0.0
+
+    def record(i: int) -> None:
+        arm.configuration(phi[i], out=q)
+        base = pin.XYZQUATToSE3(q[:7])
+        attitude_log[i] = pin.log3(base.rotation)
+        base_position[i] = base.translation
+        com_drift[i] = np.linalg.norm(pin.centerOfMass(model, data, q) - com0)
+        ee[i] = pin.updateFramePlacement(model, data, arm.ee_frame_id).translation
+
+    record(0)
+    for k in range(N - 1):
+        dt_total = t[k + 1] - t[k]
+        if dt_total > 0:
+            dt = dt_total / substeps
+            for j in range(substeps):
+                twists = []
+                for g in _GAUSS:
+                    s = (j + g) / substeps
+                    value, rate = _hermite(phi[k], phi[k + 1], dphi[k], dphi[k + 1], dt_total, s)
+                    arm.configuration(value, out=q)
+                    xi = solve_base_twist(arm, data, q, rate)
+                    w_max = max(w_max, float(np.linalg.norm(xi[3:])))
+                    twists.append(pin.Motion(xi))
+                bracket = twists[0].cross(twists[1]).vector
+                v[:6] = 0.5 * dt * (twists[0].vector + twists[1].vector) + _MAGNUS * dt * dt * bracket
+                q[:] = pin.integrate(model, q, v)  # moves the base only: v's arm part is zero
+        record(k + 1)
+
+    deviation = np.linalg.norm(attitude_log, axis=1)
+    margin = float(np.min(arm.limit_margin(phi)))
+    error_to_goal = float(np.linalg.norm(ee[-1] - plan.goal))
+    report = {
+        "plan": str(plan.path),
+        "samples": int(N),
+        "substeps": substeps,
+        "duration": float(t[-1] - t[0]),
+        "attitude_deviation_max": float(deviation.max()),
+        "attitude_deviation_max_per_axis": np.abs(attitude_log).max(axis=0).tolist(),
+        "attitude_deviation_final": float(deviation[-1]),
+        "base_angular_velocity_max": w_max,
+        "end_effector_final": ee[-1].tolist(),
+        "end_effector_error_to_goal": error_to_goal,
+        "end_effector_error_to_plan_end": float(np.linalg.norm(ee[-1] - plan.end_effector_path[-1])),
+        "end_effector_error_along_path_max": float(np.linalg.norm(ee - plan.end_effector_path, axis=1).max()),
+        "base_position_error_max": float(np.linalg.norm(base_position - plan.base_position, axis=1).max()),
+        "com_drift_max": float(com_drift.max()),
+        "joint_limit_margin": margin,
+        "joint_limit_violation": max(0.0, -margin),
+        "tolerance": plan.tolerance,
+        "goal_reached": error_to_goal <= plan.tolerance,
+    }
+    return Replay(
+        time=t.copy(),
+        attitude_deviation=deviation,
+        attitude_log=attitude_log,
+        base_position=base_position,
+        end_effector=ee,
+        com_drift=com_drift,
+        base_angular_velocity_max=w_max,
+        report=report,
+    )
