@@ -133,11 +133,24 @@ _COMMANDS = {
 }
 
 
+def _join_negative_values(argv: Sequence[str]) -> list[str]:
+    """``--segments -3:1.1,...`` -> ``--segments=-3:1.1,...`` (argparse would take it for an option)."""
+    out: list[str] = []
+    it = iter(argv)
+    for arg in it:
+        if arg in ("--segments", "--target"):
+            value = next(it, None)
+            out.append(arg if value is None else f"{arg}={value}")
+        else:
+            out.append(arg)
+    return out
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit code."""
     parser = _build_parser()
     try:
-        args = parser.parse_args(argv)
+        args = parser.parse_args(_join_negative_values(sys.argv[1:] if argv is None else argv))
     except SystemExit as e:  # --help, --version, usage errors
         return int(e.code or 0)
     try:

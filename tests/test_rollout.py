@@ -1,0 +1,125 @@
+"""Rollout: fixed CoM, CoM-formula end effector, accuracy, dense sampling, limits, time scaling."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from hdc_pin.rollout import PathIntegrator, RolloutOptions, Segment
+
+from conftest import PAPER_START
+
+PLANAR_SEQUENCE = [Segment(1, 0.8), Segment(-2, 0.6), Segment(0, 2.0), Segment(3, 1.1), Segment(-1, 0.5)]
+UR5_SEQUENCE = [Segment(1, 0.4), Segment(-5, 0.3), Segment(9, 0.4), Segment(0, 1.0), Segment(-14, 0.3)]
+
+
+@pytest.fixture(params=["planar", "ur5"])
+def case(request, planar_arm, ur5_arm, ur5_start):
+    if request.param == "planar":
+        return planar_arm, PAPER_START, PLANAR_SEQUENCE
+    return ur5_arm, ur5_start, UR5_SEQUENCE
+
+
+def _q_in_world(arm, phi, base_position):
+    q = arm.configuration(phi)
+    q[:3] = base_position  # attitude held: identity orientation
+    return q
+
+
+def test_com_stays_fixed_and_ee_formula_matches_base_pose(case):
+    arm, start, segments = case
+    integrator = PathIntegrator(arm, start)
+    traj = integrator.trajectory(segments)
+    data = arm.create_data()
+    for i in range(0, len(traj.time), 25):
+        q = _q_in_world(arm, traj.joints[i], traj.base_position[i])
+        com = pin.centerOfMass(arm.model, data, q)
+        # 1e-12 m: both sides are forward kinematics of the same q, metres-sized lever arms.
+        np.testing.assert_allclose(com, integrator.com_world, atol=1e-12)
+        ee = pin.updateFramePlacement(arm.model, data, arm.ee_frame_id).translation
+        np.testing.assert_allclose(ee, traj.end_effector[i], atol=1e-12)
+
+
+def test_end_point_accuracy_against_10x_finer_step(case):
+    arm, start, segments = case
+    default = PathIntegrator(arm, start).end_state(segments)
+    options = RolloutOptions()
+    fine = PathIntegrator(
+        arm, start, RolloutOptions(max_step=options.max_step / 10, tolerance=options.tolerance / 1e4)
+    ).end_state(segments)
+    arc = sum(s.duration for s in segments if s.primitive)
+    # The issue's target: <= 1e-8 rad of end-point error per rad of arc at the default step.
+    assert np.abs(default.joints - fine.joints).max() / arc <= 1e-8
+    assert np.linalg.norm(default.ee_world - fine.ee_world) <= 1e-8 * arc * 5  # lever arm < 5 m
+
+
+def test_dense_samples_spacing_boundaries_and_end(case):
+    arm, start, segments = case
+    integrator = PathIntegrator(arm, start)
+    traj = integrator.trajectory(segments)
+    steps = np.abs(np.diff(traj.joints, axis=0)).max(axis=1)
+    assert steps.max() <= 0.01 + 1e-12  # CONTRACTS: no joint moves more than 0.01 rad
+    boundaries = np.cumsum([0.0] + [s.duration for s in segments])
+    for t in boundaries:
+        assert np.min(np.abs(traj.time - t)) <= 1e-12
+    assert np.all(np.diff(traj.time) >= 0)
+    end = integrator.end_state(segments)
+    # dense (0.01 rad steps) vs planning (0.1 rad) end points: both within 1e-8 rad/rad of the truth
+    np.testing.assert_allclose(traj.joints[-1], end.joints, atol=1e-8 * 5)
+    np.testing.assert_allclose(traj.joints[0], start)
+    # locked joints do not move within a segment
+    for k, seg in enumerate(segments):
+        rows = traj.segment == k
+        moving = set() if seg.primitive == 0 else set(integrator.primitive(seg.primitive).joints)
+        for j in set(range(arm.n)) - moving:
+            assert np.ptp(traj.joints[rows, j]) == 0.0
+
+
+def test_joint_limit_violation_is_seen_along_the_path_not_only_at_the_end(planar_arm):
+    """Out and back along the same curve: the end is the start, the middle leaves the limits."""
+    integrator = PathIntegrator(planar_arm, PAPER_START)
+    end = integrator.end_state([Segment(1, 4.0), Segment(-1, 4.0)])
+    np.testing.assert_allclose(end.joints, PAPER_START, atol=1e-8)
+    assert end.violation > 0.1 and end.margin < -0.1
+    traj = integrator.trajectory([Segment(1, 4.0), Segment(-1, 4.0)])
+    assert traj.violation == pytest.approx(end.violation, abs=0.01)  # samples 0.01 rad apart
+    inside = integrator.end_state([Segment(1, 0.5), Segment(-1, 0.5)])
+    assert inside.violation == 0.0 and inside.margin > 0
+
+
+def test_smooth_time_scaling_keeps_the_path(planar_arm):
+    constant = PathIntegrator(planar_arm, PAPER_START).trajectory(PLANAR_SEQUENCE)
+    smooth = PathIntegrator(planar_arm, PAPER_START, RolloutOptions(time_scaling="smooth")).trajectory(PLANAR_SEQUENCE)
+    assert smooth.time[-1] == pytest.approx(constant.time[-1])
+    np.testing.assert_allclose(smooth.joints[-1], constant.joints[-1], atol=1e-9)
+    assert np.abs(np.diff(smooth.joints, axis=0)).max() <= 0.01 + 1e-12
+    boundaries = np.cumsum([0.0] + [s.duration for s in PLANAR_SEQUENCE])
+    for t in boundaries:  # rest to rest at every switch
+        at = np.abs(smooth.time - t) <= 1e-12
+        assert np.abs(smooth.joint_velocities[at]).max() <= 1e-12
+    # peak joint speed 1.875 x the mean (quintic), against 1.0 at constant speed
+    speed = np.linalg.norm(smooth.joint_velocities, axis=1).max()
+    assert speed == pytest.approx(1.875, rel=1e-3)
+
+
+def test_paper_rate_mode_follows_eq_11(planar_arm):
+    xi = (0.0, 0.5)
+    integrator = PathIntegrator(planar_arm, PAPER_START, RolloutOptions(rate_mode="paper", xi=xi))
+    traj = integrator.trajectory([Segment(1, 2.0)])
+    # |N xi| <= |xi| = 0.5 rad/s, so 2 s move each joint at most 1 rad
+    assert np.linalg.norm(traj.joint_velocities, axis=1).max() <= 0.5 + 1e-12
+    assert np.abs(traj.joints[-1] - PAPER_START).max() <= 1.0
+    assert np.abs(traj.joints[-1] - PAPER_START).max() > 0.1
+
+
+def test_bad_segments_are_refused(planar_arm):
+    from hdc_pin.exceptions import ScenarioError
+
+    integrator = PathIntegrator(planar_arm, PAPER_START)
+    with pytest.raises(ScenarioError, match="out of range"):
+        integrator.end_state([Segment(4, 1.0)])
+    with pytest.raises(ScenarioError, match="duration"):
+        integrator.end_state([Segment(1, -1.0)])
+    with pytest.raises(ScenarioError, match="duration"):
+        integrator.end_state([Segment(1, float("nan"))])

@@ -1,0 +1,86 @@
+"""Independent replay: reactionless plans measure ~0, a non-reactionless motion does not."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from hdc_pin.plan import load_plan, parse_plan
+from hdc_pin.problem import Problem
+from hdc_pin.verify import replay_plan
+
+from conftest import PAPER_SCENARIO
+
+PAPER_P = [1, -2, 3, -1, 2, 0]
+PAPER_T = [1.2, 0.9, 1.5, 0.6, 1.0, 3.0]
+
+
+@pytest.fixture(scope="module")
+def paper_problem():
+    return Problem.from_scenario(PAPER_SCENARIO)
+
+
+def test_reactionless_plan_measures_below_1e_8(paper_problem, tmp_path):
+    doc, report = paper_problem.write_plan(tmp_path / "plan.json", PAPER_P, PAPER_T)
+    assert report["attitude_deviation_max"] <= 1e-8
+    assert report["end_effector_error_to_plan_end"] <= 1e-6
+    assert report["com_drift_max"] <= 1e-9
+    assert report["base_position_error_max"] <= 1e-9
+    assert doc["result"]["attitude_deviation_max"] == report["attitude_deviation_max"]
+    # Replay's own error: 4 Magnus sub-steps change the measured figures by far less than they are.
+    fine = replay_plan(load_plan(tmp_path / "plan.json"), substeps=4).report
+    assert abs(fine["attitude_deviation_max"] - report["attitude_deviation_max"]) <= 1e-10
+    assert np.linalg.norm(np.subtract(fine["end_effector_final"], report["end_effector_final"])) <= 1e-10
+
+
+def test_smooth_time_scaling_stays_reactionless(tmp_path):
+    scenario = tmp_path / "smooth.toml"
+    scenario.write_text(
+        PAPER_SCENARIO.read_text().replace('rate_mode = "unit"', 'rate_mode = "unit"\ntime_scaling = "smooth"').replace(
+            "../models/", str(PAPER_SCENARIO.parent.parent / "models") + "/"
+        )
+    )
+    problem = Problem.from_scenario(scenario)
+    _, report = problem.write_plan(tmp_path / "plan.json", PAPER_P, PAPER_T)
+    assert report["attitude_deviation_max"] <= 1e-8
+
+
+def test_spatial_plan_all_three_axes(ur5_arm, ur5_urdf, ur5_start, tmp_path):
+    scenario = tmp_path / "ur5.toml"
+    scenario.write_text(
+        f"""
+[robot]
+urdf = "{ur5_urdf}"
+end_effector = "tool0"
+controlled_axes = "xyz"
+[start]
+joints = {ur5_start.tolist()}
+[goal]
+offset = [0.05, 0.0, 0.0]
+"""
+    )
+    problem = Problem.from_scenario(scenario)
+    _, report = problem.write_plan(tmp_path / "plan.json", [1, -5, 9, -14], [0.4, 0.3, 0.4, 0.3])
+    assert max(report["attitude_deviation_max_per_axis"]) <= 1e-8
+    assert report["end_effector_error_to_plan_end"] <= 1e-6
+
+
+def test_a_motion_that_is_not_reactionless_is_caught(paper_problem, tmp_path):
+    """Joint 1 alone for 0.5 rad (no primitive): the base must turn, and the replay must see it."""
+    doc, _ = paper_problem.plan_document(tmp_path / "plan.json", [1], [0.5])
+    traj = doc["trajectory"]
+    count = 51
+    start = np.array(doc["start"]["joints"])
+    joints = start + np.outer(np.linspace(0, 0.5, count), [1.0, 0.0, 0.0])
+    traj["time"] = np.linspace(0, 1.0, count).tolist()
+    traj["joints"] = joints.tolist()
+    traj["joint_velocities"] = np.tile([0.5, 0.0, 0.0], (count, 1)).tolist()
+    for key, width in (("base_position", 3), ("end_effector", 3), ("base_orientation_xyzw", 4)):
+        traj[key] = np.zeros((count, width)).tolist()
+    traj["segment"] = [0] * count
+    report = replay_plan(parse_plan(json.loads(json.dumps(doc)), tmp_path / "plan.json")).report
+    # Rough size: H_bm/H_b ~ 0.1..0.5 for this arm, times 0.5 rad of joint motion.
+    assert report["attitude_deviation_max"] > 1e-2
+    assert report["attitude_deviation_max_per_axis"][2] == report["attitude_deviation_max"]
