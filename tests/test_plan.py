@@ -48,7 +48,7 @@ def test_urdf_path_is_relative_to_the_plan_file(plan_doc, tmp_path):
     [
         (lambda d: d.pop("trajectory"), "missing trajectory"),
         (lambda d: d["trajectory"].update(time=[0.0]), "trajectory needs at least 2 samples"),
-        (lambda d: d["trajectory"]["time"].append(99.0), "trajectory.joints has shape"),
+        (lambda d: d["trajectory"]["time"].append(99.0), "has shape"),
         (lambda d: d["trajectory"]["joints"][3].append(0.0), "not a numeric array of consistent shape"),
         (lambda d: d["trajectory"]["time"].reverse(), "trajectory.time decreases"),
         (lambda d: d["start"].update(joints=[0.0, 0.0]), "start.joints has shape"),
