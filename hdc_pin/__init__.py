@@ -19,7 +19,7 @@ from .exceptions import (
 __version__ = "0.1.0"
 
 from .model import FloatingArm, load_floating_arm  # noqa: E402
-from .plan import Plan, load_plan  # noqa: E402
+from .planfile import Plan, load_plan  # noqa: E402
 from .primitives import Primitive, enumerate_primitives  # noqa: E402
 from .problem import Evaluation, Problem  # noqa: E402
 from .rollout import PathIntegrator, RolloutOptions, Segment, Trajectory  # noqa: E402

@@ -103,7 +103,7 @@ def _cmd_primitives(args: argparse.Namespace) -> int:
 
 
 def _cmd_verify(args: argparse.Namespace) -> int:
-    from .plan import load_plan
+    from .planfile import load_plan
     from .verify import replay_plan
 
     if args.substeps < 1:

@@ -15,7 +15,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from .exceptions import ModelError, ScenarioError
-from .plan import write_atomically
+from .planfile import write_atomically
 
 
 def example_robot_names() -> list[str]:

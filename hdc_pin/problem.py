@@ -24,7 +24,7 @@ from .momentum import check_free_axes_stay_still
 from .primitives import Primitive, rate_bound
 from .rollout import PathIntegrator, RolloutOptions, Segment, Trajectory
 from .scenario import Scenario, load_scenario
-from .plan import build_plan, parse_plan, write_plan
+from .planfile import build_plan, parse_plan, write_plan
 from .verify import replay_plan
 
 

@@ -155,6 +155,23 @@ class Trajectory:
     margin: float
 
 
+@dataclass(frozen=True, eq=False)
+class CurveScan:
+    """Nodes along one primitive's curve (see :meth:`PathIntegrator.scan`).
+
+    Attributes:
+        tau: (K,) parameter of each node from the scan's start [rad or s].
+        joints: (K, n) joint values [rad].
+        ee_world: (K, 3) end effector, world frame [m].
+        stop: Why the scan ended: ``"length"``, ``"limit"`` or ``"singular"``.
+    """
+
+    tau: np.ndarray
+    joints: np.ndarray
+    ee_world: np.ndarray
+    stop: str
+
+
 def smooth_profile(u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Quintic rest-to-rest ``sigma(u)`` and ``sigma'(u)`` for ``u`` in [0, 1]."""
     u = np.asarray(u, dtype=float)
@@ -336,6 +353,38 @@ class PathIntegrator:
             singular=singular,
             rate_evaluations=evaluations,
         )
+
+    # -- scanning one curve (the planner's search) -----------------------------------
+
+    def scan(self, phi: np.ndarray, signed_primitive: int, length: float) -> CurveScan:
+        """Nodes along one primitive's curve from ``phi``, every ``max_step``.
+
+        The scan stops before the first node outside the joint limits, or where
+        the primitive becomes singular, and at ``length`` at the latest.
+        """
+        joints = list(self.primitive(signed_primitive).joints)
+        h = self.options.max_step / self._speed
+        count = max(1, math.ceil(length / h - 1e-9))
+        h = length / count
+        phi = np.asarray(phi, dtype=float).copy()
+        taus, nodes, ees = [0.0], [phi.copy()], [self.ee_and_base_in_world(phi)[0]]
+        lower, upper = self.arm.lower[joints], self.arm.upper[joints]
+        y, k1, stop = [phi[j] for j in joints], None, "length"
+        self.arm.configuration(phi, out=self.q_work)
+        for i in range(count):
+            try:
+                y, k1, _ = self._advance(signed_primitive, y, k1, h, h)
+            except SingularPrimitive:
+                stop = "singular"
+                break
+            if np.any(np.asarray(y) < lower) or np.any(np.asarray(y) > upper):
+                stop = "limit"
+                break
+            phi[joints] = y
+            taus.append((i + 1) * h)
+            nodes.append(phi.copy())
+            ees.append(self.ee_and_base_in_world(phi)[0])  # rewrites q_work with phi: consistent
+        return CurveScan(tau=np.array(taus), joints=np.array(nodes), ee_world=np.array(ees), stop=stop)
 
     # -- dense rollout for the plan file ------------------------------------------
 

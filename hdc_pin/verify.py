@@ -31,7 +31,7 @@ import pinocchio as pin
 
 from .model import FloatingArm, load_floating_arm
 from .momentum import solve_base_twist
-from .plan import Plan
+from .planfile import Plan
 
 _GAUSS = (0.5 - math.sqrt(3) / 6, 0.5 + math.sqrt(3) / 6)
 _MAGNUS = math.sqrt(3) / 12

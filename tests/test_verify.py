@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from hdc_pin.plan import load_plan, parse_plan
+from hdc_pin.planfile import load_plan, parse_plan
 from hdc_pin.problem import Problem
 from hdc_pin.verify import replay_plan
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from hdc_pin.exceptions import PlanFileError
-from hdc_pin.plan import load_plan, parse_plan, write_plan
+from hdc_pin.planfile import load_plan, parse_plan, write_plan
 from hdc_pin.problem import Problem
 
 from conftest import PAPER_SCENARIO
