@@ -43,7 +43,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from math import sqrt
-from operator import sub
+from operator import mul, sub
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -268,8 +268,10 @@ class PathIntegrator:
             Values at the end, the rate there, and the number of rate evaluations.
 
         Raises:
-            SingularPrimitive: The step fell below ``1e-9 h_max`` (the curve ends at a
-                singular configuration); its ``joints`` are the actuated values reached.
+            SingularPrimitive: The curve ends at a singular configuration: the step
+                fell below ``1e-9 h_max``, or (unit mode) the direction reversed within
+                a step because ``n`` passed through zero. Its ``joints`` are the
+                actuated values reached.
         """
         rate = self.rate_function(signed_primitive)
         tol = self.options.tolerance
@@ -279,6 +281,7 @@ class PathIntegrator:
             evaluations += 1
         t, h = 0.0, h_max
         h_min = 1e-9 * h_max
+        unit = self.options.rate_mode == "unit"
         while t < length:
             last = h >= length - t
             if last:
@@ -293,6 +296,10 @@ class PathIntegrator:
             evaluations += 4
             err = sixth * max(map(abs, map(sub, k4, k5)))
             if err <= tol:
+                if unit and (sum(map(mul, k1, k2)) < 0.0 or sum(map(mul, k1, k5)) < 0.0):
+                    # +n/|n| reversed within the step: n passed through zero, the
+                    # oriented curve ends at a singular configuration (it would chatter).
+                    raise SingularPrimitive(abs(signed_primitive), np.asarray(y))
                 t = length if last else t + h
                 y, k1 = y4, k5
                 if track is not None:

@@ -123,3 +123,25 @@ def test_bad_segments_are_refused(planar_arm):
         integrator.end_state([Segment(1, -1.0)])
     with pytest.raises(ScenarioError, match="duration"):
         integrator.end_state([Segment(1, float("nan"))])
+
+
+def test_crossing_a_singular_configuration_ends_the_curve(planar_arm):
+    """Primitive -3 from the paper's start meets n = 0 within 30 rad: reported, no chattering."""
+    from hdc_pin.momentum import compute_base_and_coupling_inertia
+    from hdc_pin.primitives import null_direction
+
+    integrator = PathIntegrator(planar_arm, PAPER_START)
+    end = integrator.end_state([Segment(-3, 30.0), Segment(1, 0.5)])
+    assert end.singular == -3
+    data = planar_arm.create_data()
+    _, H_bm = compute_base_and_coupling_inertia(planar_arm, data, planar_arm.configuration(end.joints))
+    n = null_direction(H_bm[2:3, [1, 2]])
+    # the curve stops within about one step of the singular point, where |n| -> 0
+    assert np.linalg.norm(n) < 0.05 * np.abs(H_bm).max()
+    # the scan used by the planner's search stops there too (with limits wide enough to get there)
+    from hdc_pin.model import load_floating_arm
+
+    from conftest import PLANAR_URDF
+
+    wide = PathIntegrator(load_floating_arm(PLANAR_URDF, "ee", "z", joint_limits=[(-20.0, 20.0)]), PAPER_START)
+    assert wide.scan(PAPER_START, -3, 30.0).stop == "singular"

@@ -1,0 +1,605 @@
+"""PNG figures of a plan (matplotlib, Agg canvas; no pyplot, so no global state).
+
+:func:`write_figures` writes four figures into a folder:
+
+1. ``fig1_primitives.png`` (the paper's Fig. 1): from the start configuration,
+   the short end-effector path (:data:`PRIMITIVE_PATH_LENGTH` of joint motion)
+   of every signed primitive ``+-i``, labelled, with the arm drawn at the
+   start; primitives singular there are named as skipped.
+2. ``fig2_path.png`` (Fig. 2): the planned end-effector path in the world
+   frame, coloured by the primitive of each segment, with the arm (line
+   segments through the joint origins) and the base outline at the start, an
+   intermediate and the final configuration, the base origin's path and the
+   goal. A spatial motion gets x-y and x-z projections; a path small against
+   the robot gets zoomed panels as well.
+3. ``fig3_joints.png`` (Fig. 3): joint angles [deg] and rates [deg/s] against
+   time, one background band per segment coloured by its primitive, each
+   labelled with the signed primitive number.
+4. ``fig4_attitude.png``: the base attitude deviation ``|log3 R(t)|`` [rad]
+   measured by :func:`hdc_pin.verify.replay_plan`, log scale.
+
+Every PNG is written atomically (temporary file in the same folder, then
+``os.replace``).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+import tempfile
+import xml.etree.ElementTree as ET
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+# The Agg canvas is used directly (no pyplot, no matplotlib.use): the backend
+# of anyone else in the process is left alone.
+from matplotlib.axes import Axes
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.patches import Polygon
+
+from .exceptions import HdcPinError, PlanFileError, ScenarioError, SingularPrimitive
+from .model import FloatingArm
+from .planfile import Plan, load_plan
+from .primitives import enumerate_primitives, rate_bound
+from .rollout import PathIntegrator, RolloutOptions, Segment
+from .verify import arm_of_plan, replay_plan
+
+#: Fig. 1: joint-space length of each primitive's path from the start [rad].
+PRIMITIVE_PATH_LENGTH = 0.6
+#: Fig. 4: attitude deviations below this are drawn at it (log scale) [rad].
+ATTITUDE_FLOOR = 1e-18
+#: A motion whose points all lie within this of one z plane is drawn in x-y only [m].
+PLANAR_TOLERANCE = 1e-6
+
+FIGURE_NAMES = ("fig1_primitives.png", "fig2_path.png", "fig3_joints.png", "fig4_attitude.png")
+
+#: Primitive colours: tab10, then the light tab20 shades (cycled beyond 20).
+_PALETTE = (
+    "#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd",
+    "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#17becf",
+    "#aec7e8", "#ffbb78", "#98df8a", "#ff9896", "#c5b0d5",
+    "#c49c94", "#f7b6d2", "#c7c7c7", "#dbdb8d", "#9edae5",
+)  # fmt: skip
+_STOP_COLOR = (0.6, 0.6, 0.6)
+
+
+class OutputError(HdcPinError):
+    """An output file (figure, HTML) that cannot be written."""
+
+    def __init__(self, path: str | os.PathLike[str], reason: str) -> None:
+        self.path = str(path)
+        self.reason = reason
+        super().__init__(f"{path}: {reason}")
+
+
+def primitive_color(signed_primitive: int) -> tuple[float, float, float]:
+    """RGB colour in [0, 1] of a signed primitive (shared by the figures and the viewer).
+
+    ``+i`` gets the palette colour of ``i``; ``-i`` the same hue darkened by
+    35 %; ``0`` (stop) is grey.
+    """
+    if signed_primitive == 0:
+        return _STOP_COLOR
+    hex_color = _PALETTE[(abs(signed_primitive) - 1) % len(_PALETTE)]
+    rgb = tuple(int(hex_color[k : k + 2], 16) / 255 for k in (1, 3, 5))
+    if signed_primitive < 0:
+        rgb = tuple(0.65 * c for c in rgb)
+    return rgb  # type: ignore[return-value]
+
+
+def signed_label(signed_primitive: int) -> str:
+    """``"+2"``, ``"-2"`` or ``"0"``."""
+    return f"{signed_primitive:+d}" if signed_primitive else "0"
+
+
+# -- geometry helpers ---------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ArmDrawing:
+    """What the figures draw of one configuration, world frame [m].
+
+    Attributes:
+        links: (k, 2, 3) segments between joint origins (and to the end effector).
+        joints: (m, 3) joint origins of the arm.
+        base_origin: (3,) base frame origin.
+        base_outline: (8, 3) corners of the base's box visual, or None.
+        end_effector: (3,) end-effector position.
+    """
+
+    links: np.ndarray
+    joints: np.ndarray
+    base_origin: np.ndarray
+    base_outline: np.ndarray | None
+    end_effector: np.ndarray
+
+
+def _floats(element: ET.Element | None, attribute: str, default: str) -> np.ndarray:
+    text = default if element is None else element.get(attribute, default)
+    return np.array([float(v) for v in text.split()])
+
+
+def _base_boxes(arm: FloatingArm) -> list[tuple[pin.SE3, np.ndarray]]:
+    """Box visuals of the base link from the URDF: (placement in the base frame, size)."""
+    model = arm.model
+    body = next((f for f in model.frames if f.parentJoint == 1 and f.type == pin.FrameType.BODY), None)
+    if body is None:
+        return []
+    try:
+        root = ET.parse(arm.urdf_path).getroot()
+    except (OSError, ET.ParseError):
+        return []
+    boxes = []
+    for link in root.findall("link"):
+        if link.get("name") != body.name:
+            continue
+        for visual in link.findall("visual"):
+            box = visual.find("geometry/box")
+            if box is None:
+                continue
+            origin = visual.find("origin")
+            try:
+                size = _floats(box, "size", "")
+                xyz = _floats(origin, "xyz", "0 0 0")
+                rpy = _floats(origin, "rpy", "0 0 0")
+            except ValueError:
+                continue
+            if size.shape == (3,) and xyz.shape == (3,) and rpy.shape == (3,):
+                boxes.append((body.placement * pin.SE3(pin.rpy.rpyToMatrix(rpy), xyz), size))
+    return boxes
+
+
+class _ArmGeometry:
+    """Forward kinematics of the plan's model for drawing."""
+
+    def __init__(self, arm: FloatingArm) -> None:
+        self.arm = arm
+        self.data = arm.create_data()
+        self.boxes = _base_boxes(arm)
+        corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=float)
+        self._corners = corners * 0.5
+
+    def draw(self, phi: np.ndarray, base_position: np.ndarray, base_xyzw: np.ndarray) -> ArmDrawing:
+        """The drawing of joints ``phi`` with the base at the given pose (world frame)."""
+        arm, model, data = self.arm, self.arm.model, self.data
+        q = arm.configuration(phi)
+        q[:3] = base_position
+        q[3:7] = np.asarray(base_xyzw) / np.linalg.norm(base_xyzw)
+        pin.forwardKinematics(model, data, q)
+        pin.updateFramePlacements(model, data)
+        origins = [data.oMi[j].translation.copy() for j in range(model.njoints)]
+        links = [(origins[model.parents[j]], origins[j]) for j in range(2, model.njoints)]
+        ee_frame = model.frames[arm.ee_frame_id]
+        ee = data.oMf[arm.ee_frame_id].translation.copy()
+        links.append((origins[ee_frame.parentJoint], ee))
+        outline = None
+        if self.boxes:
+            placement, size = self.boxes[0]
+            M = data.oMi[1] * placement
+            outline = (M.rotation @ (self._corners * size).T).T + M.translation
+        return ArmDrawing(
+            links=np.array(links),
+            joints=np.array(origins[2:]),
+            base_origin=origins[1],
+            base_outline=outline,
+            end_effector=ee,
+        )
+
+
+def _convex_hull(points: np.ndarray) -> np.ndarray:
+    """Convex hull (Andrew's monotone chain) of (k, 2) points, counter-clockwise."""
+    pts = sorted(set(map(tuple, np.round(points, 12))))
+    if len(pts) <= 2:
+        return np.array(pts)
+
+    def cross(o, a, b):
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    lower: list = []
+    for p in pts:
+        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
+            lower.pop()
+        lower.append(p)
+    upper: list = []
+    for p in reversed(pts):
+        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
+            upper.pop()
+        upper.append(p)
+    return np.array(lower[:-1] + upper[:-1])
+
+
+def _draw_arm(ax: Axes, drawing: ArmDrawing, axes: tuple[int, int], *, color, alpha: float, label: str | None,
+              linestyle: str = "-") -> None:
+    """Arm as segments through the joint origins, joints as dots, base outline and origin."""
+    i, j = axes
+    if drawing.base_outline is not None:
+        hull = _convex_hull(drawing.base_outline[:, [i, j]])
+        if len(hull) >= 3:
+            ax.add_patch(Polygon(hull, closed=True, facecolor=color, edgecolor=color, alpha=0.08,
+                                 linestyle=linestyle, zorder=1))
+            ax.add_patch(Polygon(hull, closed=True, fill=False, edgecolor=color, alpha=alpha, linestyle=linestyle,
+                                 linewidth=1.0, zorder=1))
+    for k, (a, b) in enumerate(drawing.links):
+        ax.plot([a[i], b[i]], [a[j], b[j]], color=color, alpha=alpha, linewidth=2.5, linestyle=linestyle,
+                solid_capstyle="round", zorder=3, label=label if k == 0 else None)
+    ax.plot(drawing.joints[:, i], drawing.joints[:, j], "o", color=color, alpha=alpha, markersize=4, zorder=4)
+    ax.plot(*drawing.base_origin[[i, j]], "+", color=color, alpha=alpha, markersize=9, zorder=4)
+
+
+def is_planar_motion(points: np.ndarray) -> bool:
+    """True when all (k, 3) points lie in one z plane (within :data:`PLANAR_TOLERANCE`)."""
+    return bool(np.ptp(points[:, 2]) <= PLANAR_TOLERANCE)
+
+
+_AXIS_NAMES = "xyz"
+#: A zoom panel is added when the region of interest spans less than this
+#: fraction of the whole drawing (otherwise the full view shows it well).
+_ZOOM_WHEN_SMALLER = 0.4
+
+
+@dataclass(frozen=True)
+class _Panel:
+    ax: Axes
+    view: tuple[int, int]
+    zoom: bool
+
+
+def _padded_limits(points: np.ndarray, view: tuple[int, int], floor: float) -> tuple[np.ndarray, np.ndarray]:
+    """Square 2-D (lower, upper) limits around ``points`` in ``view`` with a 20 % margin each side."""
+    i, j = view
+    lo, hi = points[:, [i, j]].min(axis=0), points[:, [i, j]].max(axis=0)
+    span = max(float(np.max(hi - lo)), floor, 1e-6)
+    centre, half = 0.5 * (lo + hi), 0.7 * span
+    return centre - half, centre + half
+
+
+def _zoom_limits(points: np.ndarray, view: tuple[int, int], reference: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """Zoomed limits around ``points`` in ``view``, or None if they span much of ``reference`` anyway."""
+    full = float(np.ptp(reference[:, list(view)], axis=0).max())
+    span = float(np.ptp(points[:, list(view)], axis=0).max())
+    if span > _ZOOM_WHEN_SMALLER * full:
+        return None
+    return _padded_limits(points, view, 1e-3 * full)
+
+
+def _make_panels(fig: Figure, planar: bool, focus: np.ndarray, everything: np.ndarray) -> list[_Panel]:
+    """Full views (x-y, or x-y and x-z for spatial motion) and, if useful, zoomed views of ``focus``."""
+    views = [(0, 1)] if planar else [(0, 1), (0, 2)]
+    zooms = [_zoom_limits(focus, v, everything) for v in views]
+    rows = 2 if any(z is not None for z in zooms) else 1
+    if planar:  # one row: full view, then the zoom next to it
+        axs = fig.subplots(1, rows, squeeze=False)[0]
+        grid = [[axs[0]], [axs[1]]] if rows == 2 else [[axs[0]]]
+    else:
+        axs = fig.subplots(rows, 2, squeeze=False)
+        grid = [list(axs[r]) for r in range(rows)]
+    panels = [_Panel(ax, v, False) for ax, v in zip(grid[0], views)]
+    if rows == 2:
+        for ax, v, z in zip(grid[1], views, zooms):
+            if z is None:  # this projection needs no zoom: frame the focus points anyway
+                z = _padded_limits(focus, v, 1e-3)
+            ax.set_xlim(z[0][0], z[1][0])
+            ax.set_ylim(z[0][1], z[1][1])
+            panels.append(_Panel(ax, v, True))
+    for panel in panels:
+        i, j = panel.view
+        panel.ax.set_xlabel(f"{_AXIS_NAMES[i]} (world) [m]")
+        panel.ax.set_ylabel(f"{_AXIS_NAMES[j]} (world) [m]")
+        # Full views stretch their data limits to the box; zooms keep their square limits.
+        panel.ax.set_aspect("equal", adjustable="box" if panel.zoom else "datalim")
+        panel.ax.grid(True, alpha=0.3)
+        title = f"{_AXIS_NAMES[i]}-{_AXIS_NAMES[j]}" + (" (zoom)" if panel.zoom else "")
+        panel.ax.set_title(title, fontsize=11)
+        if panel.zoom:
+            panel.ax.set_autoscale_on(False)  # keep the zoom whatever is drawn next
+    return panels
+
+
+def _legend_below(fig: Figure, ax: Axes, extra: Sequence[tuple[object, str]] = (), ncols: int = 3, **kw) -> None:
+    handles, labels = ax.get_legend_handles_labels()
+    for handle, label in extra:
+        handles.append(handle)
+        labels.append(label)
+    fig.legend(handles, labels, loc="outside lower center", ncols=min(ncols, max(1, len(labels))), fontsize=9, **kw)
+
+
+# -- output -----------------------------------------------------------------------
+
+
+def _new_figure(width: float, height: float) -> Figure:
+    fig = Figure(figsize=(width, height), layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _save(fig: Figure, path: Path, dpi: int) -> Path:
+    """Save ``fig`` as PNG at ``path`` atomically."""
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    except OSError as e:
+        raise OutputError(path, f"cannot write the figure ({e.strerror or e})") from e
+    try:
+        with os.fdopen(fd, "wb") as f:
+            fig.savefig(f, format="png", dpi=dpi)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
+        os.replace(tmp, path)
+    except OSError as e:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise OutputError(path, f"cannot write the figure ({e.strerror or e})") from e
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+# -- the figures ------------------------------------------------------------------
+
+
+def rollout_options_of_plan(plan: Plan) -> RolloutOptions:
+    """The :class:`RolloutOptions` a plan was made with (its ``rollout`` block; defaults if absent).
+
+    Raises:
+        PlanFileError: A malformed ``rollout`` block.
+    """
+    block = plan.data.get("rollout", {})
+    if not isinstance(block, dict):
+        raise PlanFileError(plan.path, "rollout must be an object")
+    defaults = RolloutOptions()
+    try:
+        xi = block.get("xi")
+        return RolloutOptions(
+            max_step=float(block.get("step", defaults.max_step)),
+            tolerance=float(block.get("step_tolerance", defaults.tolerance)),
+            rate_mode=str(block.get("rate_mode", defaults.rate_mode)),
+            xi=None if xi is None else tuple(float(v) for v in xi),
+            time_scaling=str(block.get("time_scaling", defaults.time_scaling)),
+        )
+    except (TypeError, ValueError) as e:
+        raise PlanFileError(plan.path, f"rollout block is malformed ({e})") from None
+    except ScenarioError as e:
+        raise PlanFileError(plan.path, f"rollout block: {e}") from None
+
+
+def segment_spans(plan: Plan) -> list[tuple[float, float, int]]:
+    """(start time, end time, signed primitive) of every segment of non-zero duration [s]."""
+    spans, t = [], float(plan.time[0])
+    for seg in plan.segments:
+        if seg.duration > 0:
+            spans.append((t, t + seg.duration, seg.primitive))
+        t += seg.duration
+    return spans
+
+
+def _joint_key(names: Sequence[str], per_line: int = 3) -> str:
+    """``"1 = a, 2 = b, 3 = c\n4 = d"``: the joint numbers used in legends."""
+    items = [f"{k + 1} = {name}" for k, name in enumerate(names)]
+    return "\n".join(", ".join(items[k : k + per_line]) for k in range(0, len(items), per_line))
+
+
+def primitive_paths(
+    plan: Plan, arm: FloatingArm, length: float = PRIMITIVE_PATH_LENGTH
+) -> tuple[dict[int, np.ndarray], list[int], float]:
+    """End-effector paths (world frame) of every signed primitive from the plan's start.
+
+    Args:
+        plan: The plan (start, rollout options).
+        arm: Its floating arm.
+        length: Joint motion of each path [rad] (unit rate mode: its joint arc).
+
+    Returns:
+        ``{+-i: (k, 3) path [m]}``, the signed primitives skipped because they are
+        singular along the way, and the duration used [s].
+    """
+    options = rollout_options_of_plan(plan)
+    integrator = PathIntegrator(arm, plan.start, options)
+    duration = length / rate_bound(options.rate_mode, options.xi)  # |qdot| <= rate_bound: joint motion <= length
+    paths: dict[int, np.ndarray] = {}
+    skipped: list[int] = []
+    for primitive in integrator.primitives:
+        for sign in (1, -1):
+            p = sign * primitive.number
+            try:
+                paths[p] = integrator.trajectory([Segment(p, duration)]).end_effector
+            except SingularPrimitive:
+                skipped.append(p)
+    return paths, skipped, duration
+
+
+def figure_primitives(plan: Plan, arm: FloatingArm, path: Path, dpi: int, length: float = PRIMITIVE_PATH_LENGTH) -> Path:
+    """Fig. 1: the end-effector path of every signed primitive from the start."""
+    options = rollout_options_of_plan(plan)
+    paths, skipped_numbers, duration = primitive_paths(plan, arm, length)
+    skipped = [signed_label(p) for p in skipped_numbers]
+    geometry = _ArmGeometry(arm)
+    start = geometry.draw(plan.start, np.zeros(3), np.array([0.0, 0.0, 0.0, 1.0]))
+    arm_points = np.vstack([start.links.reshape(-1, 3), *paths.values()])
+    everything = arm_points if start.base_outline is None else np.vstack([arm_points, start.base_outline])
+    focus = np.vstack([start.end_effector[None, :], *paths.values()])
+    planar = is_planar_motion(arm_points)
+    fig = _new_figure(13.0, 7.5 if planar else 12.0)
+    panels = _make_panels(fig, planar, focus, everything)
+    short = sum(len(n) for n in arm.joint_names) <= 24  # names fit in a legend entry
+    arm_primitives = enumerate_primitives(arm)
+    for panel in panels:
+        ax, (i, j) = panel.ax, panel.view
+        _draw_arm(ax, start, panel.view, color="0.25", alpha=0.9, label="arm at the start")
+        for p, ee in paths.items():
+            color = primitive_color(p)
+            joints = arm_primitives[abs(p) - 1].joints
+            names = ", ".join(arm.joint_names[k] for k in joints) if short else ", ".join(str(k + 1) for k in joints)
+            ax.plot(ee[:, i], ee[:, j], color=color, linewidth=2, linestyle="-" if p > 0 else "--", zorder=5,
+                    label=f"{signed_label(p)} (joints {names})")
+            tangent = ee[-1, [i, j]] - ee[-2, [i, j]]
+            norm = float(np.linalg.norm(tangent))
+            if norm > 0:
+                ax.annotate("", xy=ee[-1, [i, j]], xytext=ee[-1, [i, j]] - 1e-3 * tangent / norm,
+                            arrowprops={"arrowstyle": "-|>", "color": color, "lw": 1.5}, zorder=6)
+            if panel.zoom or len(panels) == 1:
+                offset = 11 * tangent / norm if norm > 0 else np.array([4.0, 4.0])
+                ax.annotate(signed_label(p), ee[-1, [i, j]], textcoords="offset points", xytext=tuple(offset),
+                            fontsize=9, color=color, fontweight="bold", ha="center", va="center", zorder=7)
+        ax.plot(*start.end_effector[[i, j]], "ko", markersize=6, zorder=8, label="end effector at the start")
+    extra = []
+    if skipped:
+        extra.append((Line2D([], [], linestyle="none"), f"singular at the start, skipped: {', '.join(skipped)}"))
+    title = "signed primitive: solid +i, dashed -i" + ("" if short else "\njoints: " + _joint_key(arm.joint_names))
+    _legend_below(fig, panels[0].ax, extra, ncols=4 if len(paths) > 8 else 3, title=title, title_fontsize=9)
+    if options.rate_mode == "unit":
+        what = f"{duration:.3g} rad of joint arc"
+    else:
+        what = f"{duration:.3g} s (joint motion <= {length:g} rad)"
+    fig.suptitle(
+        f"Primitive directions at the start (paper Fig. 1): end-effector path of each signed primitive over {what}",
+        fontsize=12,
+    )
+    return _save(fig, path, dpi)
+
+
+def figure_path(plan: Plan, arm: FloatingArm, path: Path, dpi: int) -> Path:
+    """Fig. 2: the end-effector path with the arm at the start, an intermediate and the final configuration."""
+    geometry = _ArmGeometry(arm)
+    N = plan.time.size
+    t_mid = 0.5 * (plan.time[0] + plan.time[-1])
+    picks = [0, int(min(N - 1, np.searchsorted(plan.time, t_mid))), N - 1]
+    drawings = [geometry.draw(plan.joints_path[k], plan.base_position[k], plan.base_orientation_xyzw[k]) for k in picks]
+    arm_points = np.vstack(
+        [plan.end_effector_path, plan.base_position, plan.goal[None, :]] + [d.links.reshape(-1, 3) for d in drawings]
+    )
+    everything = np.vstack([arm_points] + [d.base_outline for d in drawings if d.base_outline is not None])
+    focus = np.vstack([plan.end_effector_path, plan.goal[None, :]])
+    planar = is_planar_motion(arm_points)
+    fig = _new_figure(13.0, 7.5 if planar else 12.0)
+    panels = _make_panels(fig, planar, focus, everything)
+    styles = [("0.65", 0.8, "--"), ("0.45", 0.8, "-"), ("0.05", 0.9, "-")]
+    names = ["start", "intermediate", "final"]
+    base_travel = float(np.max(np.linalg.norm(plan.base_position - plan.base_position[0], axis=1)))
+    for panel in panels:
+        ax, (i, j) = panel.ax, panel.view
+        for k, drawing, (color, alpha, ls), name in zip(picks, drawings, styles, names):
+            _draw_arm(ax, drawing, panel.view, color=color, alpha=alpha, linestyle=ls,
+                      label=f"arm and base, {name} (t = {plan.time[k]:.3g} s)")
+        seen: set[int] = set()
+        for s in np.unique(plan.segment_index):
+            idx = np.flatnonzero(plan.segment_index == s)
+            lo, hi = idx[0], min(idx[-1] + 1, N - 1)  # join to the next segment's first sample
+            p = plan.segments[s].primitive if s < len(plan.segments) else 0
+            ee = plan.end_effector_path[lo : hi + 1]
+            ax.plot(ee[:, i], ee[:, j], color=primitive_color(p), linewidth=2.5, zorder=5,
+                    label=f"end effector, primitive {signed_label(p)}" if p not in seen else None)
+            seen.add(p)
+        ax.plot(plan.base_position[:, i], plan.base_position[:, j], color="tab:brown", linewidth=1.2, zorder=4,
+                label=f"base origin path (largest displacement {1e3 * base_travel:.3g} mm)")
+        ax.plot(*plan.end_effector_path[0, [i, j]], "o", color="k", markersize=6, zorder=8, label="end effector, start")
+        ax.plot(*plan.end_effector_path[-1, [i, j]], "s", color="k", markersize=6, zorder=8, label="end effector, end")
+        ax.plot(*plan.goal[[i, j]], "*", color="red", markersize=15, markeredgecolor="k", zorder=9,
+                label=f"goal (tolerance {1e3 * plan.tolerance:.3g} mm)")
+    _legend_below(fig, panels[0].ax)
+    error = float(np.linalg.norm(plan.end_effector_path[-1] - plan.goal))
+    status = plan.result.get("status", "")
+    fig.suptitle(f"End-effector path in the world frame (paper Fig. 2): {len(plan.segments)} segments, "
+                 f"{plan.time[-1] - plan.time[0]:.3g} s, error to goal {error:.3g} m"
+                 + (f" ({status})" if status else ""), fontsize=12)
+    return _save(fig, path, dpi)
+
+
+def _segment_bands(ax: Axes, spans: Sequence[tuple[float, float, int]], *, labels: bool) -> None:
+    """Background band per segment coloured by its primitive; label with the signed number."""
+    for k, (t0, t1, p) in enumerate(spans):
+        ax.axvspan(t0, t1, color=primitive_color(p), alpha=0.15, linewidth=0, zorder=0)
+        if k > 0:
+            ax.axvline(t0, color="0.4", linewidth=0.8, linestyle=":", zorder=1)
+        if labels:
+            ax.text(0.5 * (t0 + t1), 1.01, signed_label(p), transform=ax.get_xaxis_transform(), ha="center",
+                    va="bottom", fontsize=9, fontweight="bold", color=primitive_color(p))
+
+
+def figure_joints(plan: Plan, path: Path, dpi: int) -> Path:
+    """Fig. 3: joint angles [deg] and rates [deg/s] with the primitive switches."""
+    fig = _new_figure(11.0, 7.5)
+    ax_q, ax_v = fig.subplots(2, 1, sharex=True)
+    spans = segment_spans(plan)
+    _segment_bands(ax_q, spans, labels=True)
+    _segment_bands(ax_v, spans, labels=False)
+    t = plan.time
+    for k, name in enumerate(plan.joints):
+        ax_q.plot(t, np.degrees(plan.joints_path[:, k]), linewidth=1.8, label=name, zorder=3)
+        ax_v.plot(t, np.degrees(plan.joint_velocities[:, k]), linewidth=1.5, label=name, zorder=3)
+    ax_q.set_ylabel("joint angle [deg]")
+    ax_v.set_ylabel("joint rate [deg/s]")
+    ax_v.set_xlabel("time [s]")
+    for ax in (ax_q, ax_v):
+        ax.grid(True, alpha=0.3)
+        ax.set_xlim(t[0], t[-1] if t[-1] > t[0] else t[0] + 1.0)
+    ax_q.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=9, title="joint", title_fontsize=9)
+    ax_q.set_title("signed primitive per segment", fontsize=9, pad=18, color="0.3")
+    fig.suptitle("Joint angles and rates with the primitive switches (paper Fig. 3)", fontsize=12)
+    return _save(fig, path, dpi)
+
+
+def figure_attitude(plan: Plan, path: Path, dpi: int) -> Path:
+    """Base attitude deviation measured by the independent replay, log scale."""
+    replay = replay_plan(plan)
+    fig = _new_figure(10.0, 5.5)
+    ax = fig.subplots()
+    _segment_bands(ax, segment_spans(plan), labels=True)
+    t = replay.time
+    for k, axis in enumerate(_AXIS_NAMES):
+        ax.semilogy(t, np.maximum(np.abs(replay.attitude_log[:, k]), ATTITUDE_FLOOR), linewidth=1.0, alpha=0.8,
+                    label=f"|about {axis}|", zorder=3)
+    ax.semilogy(t, np.maximum(replay.attitude_deviation, ATTITUDE_FLOOR), color="k", linewidth=2.0,
+                label="|log3 R| (total)", zorder=4)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel(f"base attitude deviation [rad]\n(values below {ATTITUDE_FLOOR:g} drawn at {ATTITUDE_FLOOR:g})")
+    ax.set_xlim(t[0], t[-1] if t[-1] > t[0] else t[0] + 1.0)
+    ax.grid(True, which="major", alpha=0.3)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=9)
+    peak = replay.report["attitude_deviation_max"]
+    fig.suptitle(f"Base attitude deviation, replayed through all six momentum equations (max {peak:.3g} rad, "
+                 f"{math.degrees(peak):.3g} deg)", fontsize=12)
+    return _save(fig, path, dpi)
+
+
+def write_figures(plan: Plan | str | os.PathLike[str], out_dir: str | os.PathLike[str], *, dpi: int = 150) -> list[Path]:
+    """Write the four PNG figures of a plan (see the module docstring).
+
+    Args:
+        plan: A loaded plan or the path of a plan file.
+        out_dir: Folder to write into (created if needed).
+        dpi: Resolution; at the default 150 every figure is at least 1500 px wide.
+
+    Returns:
+        The paths written, in the order of :data:`FIGURE_NAMES`.
+
+    Raises:
+        PlanFileError: Missing, corrupt or foreign plan file, or its URDF is gone.
+        ModelError: The URDF cannot be loaded.
+        OutputError: ``out_dir`` cannot be created or written.
+    """
+    if not isinstance(plan, Plan):
+        plan = load_plan(plan)
+    if not plan.urdf_path.is_file():
+        raise PlanFileError(plan.path, f"robot.urdf {str(plan.urdf_path)!r} not found")
+    rollout_options_of_plan(plan)  # bad input fails before anything is written
+    arm = arm_of_plan(plan)
+    out = Path(out_dir)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise OutputError(out, f"cannot create the output folder ({e.strerror or e})") from e
+    paths = [out / name for name in FIGURE_NAMES]
+    return [
+        figure_primitives(plan, arm, paths[0], dpi),
+        figure_path(plan, arm, paths[1], dpi),
+        figure_joints(plan, paths[2], dpi),
+        figure_attitude(plan, paths[3], dpi),
+    ]

@@ -1,0 +1,455 @@
+"""The planner: mixed-variable MADS over primitive sequences (the paper's section IV).
+
+Variables: ``P`` (h categorical codes in ``-z..z``, 0 = stay, sign = direction)
+and ``T`` (h durations in ``[0, max_duration]``). Objective: the end-effector
+distance to the goal [m]. Constraint: the joint limits along the whole path,
+``g = limit_margin - margin(P, T) <= 0`` with ``margin`` the smallest distance
+to a limit over every RK4 node [rad] (a small required margin keeps the dense
+plan, sampled between the nodes, inside the limits too).
+
+MADS (:mod:`hdc_pin.mads`) supplies the globalisation: OrthoMADS polls of
+``T``, a categorical poll over neighbouring sequences, the extended poll and
+the progressive barrier. What makes it fast is a search step that uses the
+structure of the problem: every primitive's path is a curve, cheap to scan.
+
+1. *Greedy construction* (first iteration, and to fill empty slots later):
+   slot by slot, scan every allowed signed primitive's curve from the current
+   configuration (:meth:`~hdc_pin.rollout.PathIntegrator.scan`, within the
+   joint limits) and keep the node closest to the goal; stop when no curve
+   gets closer.
+2. *Polish* (every iteration, once per incumbent): Levenberg-Marquardt on the
+   durations of the active slots with ``P`` fixed, finite-difference
+   Jacobian of the end point, steps clipped to the bounds and kept only if
+   they improve while staying feasible. With two or more active slots it
+   converges quadratically; with one it is the closest point along the
+   curve.
+3. *Restarts*: when neither helps, the greedy construction again from the
+   start, its first slot forced to each signed primitive in turn.
+
+Evaluations are counted honestly: every rollout of a sequence counts one,
+and so does every curve scan (it costs about as much as one rollout).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .mads import MadsOptions, MadsProgress, MadsResult, SearchState, minimize
+from .problem import Evaluation, Problem
+
+
+@dataclass(frozen=True)
+class PlannerOptions:
+    """Planner settings (the scenario's ``[planner]`` table gives seed and budget).
+
+    Attributes:
+        seed: Seed of MADS's random generator.
+        max_evaluations: Budget: rollouts plus curve scans.
+        target_fraction: Stop when the error is below this fraction of the
+            goal tolerance (margin for the dense re-rollout of the plan).
+        limit_margin: Required distance to the joint limits at the RK4 nodes [rad].
+        greedy: Use the greedy construction in the search step.
+        polish: Use the Levenberg-Marquardt polish in the search step.
+        polish_iterations: Largest number of LM steps per polish.
+        finite_difference: Step of the finite-difference Jacobian [s].
+        extended_poll_trigger: MV-MADS's xi [m].
+    """
+
+    seed: int = 0
+    max_evaluations: int = 20000
+    target_fraction: float = 0.5
+    limit_margin: float = 0.005
+    greedy: bool = True
+    polish: bool = True
+    polish_iterations: int = 8
+    finite_difference: float = 1e-6
+    extended_poll_trigger: float = 0.05
+
+    def __post_init__(self) -> None:
+        if self.max_evaluations < 1:
+            raise ValueError("max_evaluations must be >= 1")
+        if not 0 < self.target_fraction <= 1:
+            raise ValueError("target_fraction must be in (0, 1]")
+        if self.limit_margin < 0:
+            raise ValueError("limit_margin must be >= 0")
+
+
+@dataclass(frozen=True, eq=False)
+class PlanResult:
+    """Outcome of :func:`plan`.
+
+    Attributes:
+        reached: The goal was reached within tolerance, within the limits.
+        status: ``"reached"`` or ``"not_reached"``.
+        stop: Why the search stopped (MADS's status, or ``"max_evaluations"``).
+        error: End-effector distance to the goal of the best plan [m].
+        violation: Joint-limit violation of the best plan [rad].
+        margin: Smallest distance to a joint limit along the best plan [rad].
+        primitives: The best ``P``.
+        durations: The best ``T`` [s].
+        evaluations: Rollouts plus curve scans.
+        wall_time: Seconds.
+        seed: The seed used.
+        history: ``(evaluations, best error)`` whenever the best feasible error improved.
+        counts: Evaluations by origin (``scan``, ``polish``, ``mads``) and MADS's own counts.
+    """
+
+    reached: bool
+    status: str
+    stop: str
+    error: float
+    violation: float
+    margin: float
+    primitives: tuple[int, ...]
+    durations: tuple[float, ...]
+    evaluations: int
+    wall_time: float
+    seed: int
+    history: tuple[tuple[int, float], ...]
+    counts: dict
+
+
+class _Budget(Exception):
+    """Raised inside the search when the evaluation budget is spent."""
+
+
+@dataclass(eq=False)
+class _Planner:
+    """State shared by the blackbox, the search step and the neighbourhood."""
+
+    problem: Problem
+    options: PlannerOptions
+    progress: Callable[[int, float, float], None] | None = None
+    memo: dict = field(default_factory=dict)
+    rollouts: int = 0
+    scans: int = 0
+    polish_rollouts: int = 0
+    polished: set = field(default_factory=set)
+    extended: set = field(default_factory=set)
+    best_error: float = math.inf
+    history: list = field(default_factory=list)
+    start_time: float = field(default_factory=time.perf_counter)
+
+    def __post_init__(self) -> None:
+        p = self.problem
+        self.h = p.segments
+        self.codes = p.allowed_primitives
+        self.lower = np.zeros(self.h)
+        self.upper = np.full(self.h, p.max_duration)
+        self.target = self.options.target_fraction * p.tolerance
+        self.restarts = [code for code in self.codes if code != 0]  # greedy restarts, one per code
+
+    # -- evaluations ------------------------------------------------------------------
+
+    @property
+    def evaluations(self) -> int:
+        return self.rollouts + self.scans
+
+    def _spend(self, count: int = 1) -> None:
+        if self.evaluations + count > self.options.max_evaluations:
+            raise _Budget
+
+    @staticmethod
+    def _key(c: Sequence[int], x: np.ndarray) -> tuple:
+        return tuple(c), tuple(np.round(np.asarray(x, dtype=float), 12))
+
+    def evaluate(self, c: Sequence[int], x: np.ndarray) -> Evaluation:
+        """One rollout (memoised: MADS re-evaluating a search point costs nothing)."""
+        key = self._key(c, x)
+        found = self.memo.get(key)
+        if found is not None:
+            return found
+        self._spend()
+        found = self.problem.evaluate(key[0], key[1])
+        self.rollouts += 1
+        self.memo[key] = found
+        if self.feasible(found) and found.error < self.best_error:
+            self.best_error = found.error
+            self.history.append((self.evaluations, found.error))
+            if self.progress is not None:
+                self.progress(self.evaluations, found.error, time.perf_counter() - self.start_time)
+        return found
+
+    def constraint(self, e: Evaluation) -> float:
+        """``g = limit_margin - margin`` [rad]; feasible when <= 0 (inf if singular)."""
+        return math.inf if e.singular is not None else self.options.limit_margin - e.margin
+
+    def feasible(self, e: Evaluation) -> bool:
+        return self.constraint(e) <= 0.0
+
+    def blackbox(self, c: tuple, x: np.ndarray) -> tuple[float, list[float]]:
+        try:
+            e = self.evaluate(c, x)
+        except _Budget:  # spent by the search's scans: reject, and the callback stops MADS
+            return math.inf, [math.inf]
+        return e.error, [self.constraint(e)]
+
+    def mads_callback(self, progress: MadsProgress) -> bool:
+        return self.evaluations >= self.options.max_evaluations
+
+    # -- neighbourhood ------------------------------------------------------------------
+
+    def neighbours(self, c: tuple) -> list[tuple]:
+        """Sequences one edit away: flip or change a slot, delete it, swap two, extend."""
+        out: list[tuple] = []
+        seen = {c}
+
+        def add(candidate: list[int]) -> None:
+            t = tuple(candidate)
+            if t not in seen:
+                seen.add(t)
+                out.append(t)
+
+        active = [i for i, code in enumerate(c) if code != 0]
+        for i in active:  # sign flips first: the cheapest idea
+            if -c[i] in self.codes:
+                add([*c[:i], -c[i], *c[i + 1 :]])
+        for i in active:  # another primitive in this slot
+            for code in self.codes:
+                if code not in (0, c[i], -c[i]):
+                    add([*c[:i], code, *c[i + 1 :]])
+        for i in active:  # delete a slot (its duration goes with it)
+            add([*c[:i], *c[i + 1 :], 0])
+        for a, b in zip(active, active[1:]):  # swap neighbouring active slots
+            swapped = list(c)
+            swapped[a], swapped[b] = swapped[b], swapped[a]
+            add(swapped)
+        empty = [i for i, code in enumerate(c) if code == 0]
+        if empty:  # extend: the first empty slot takes any primitive
+            i = empty[0]
+            for code in self.codes:
+                if code != 0:
+                    add([*c[:i], code, *c[i + 1 :]])
+        return out
+
+    # -- search: greedy construction ------------------------------------------------------
+
+    def state_after(self, c: Sequence[int], x: np.ndarray, slots: int) -> np.ndarray:
+        """Joint values after the first ``slots`` slots of ``(c, x)``."""
+        segments = self.problem.to_segments(c[:slots], x[:slots])
+        return self.problem.integrator.end_state(segments).joints
+
+    def greedy(
+        self, c: Sequence[int], x: np.ndarray, first_slot: int, forced: int | None = None
+    ) -> tuple[tuple, np.ndarray] | None:
+        """Fill slots ``first_slot..h-1`` greedily from the configuration reached before them.
+
+        ``forced`` restricts the first filled slot to one signed primitive (a restart).
+        Returns the new point, or None if no curve gets closer to the goal.
+        """
+        integrator = self.problem.integrator
+        goal = self.problem.goal
+        c, x = list(c), np.array(x, dtype=float)
+        phi = self.state_after(c, x, first_slot) if first_slot else self.problem.start.copy()
+        if first_slot:
+            self.rollouts += 1  # the prefix rollout
+        current = float(np.linalg.norm(integrator.ee_and_base_in_world(phi)[0] - goal))
+        margin_needed = self.options.limit_margin
+        changed = False
+        for slot in range(first_slot, self.h):
+            best = None
+            for code in self.codes:
+                if code == 0 or (forced is not None and slot == first_slot and code != forced):
+                    continue
+                self._spend()
+                scan = integrator.scan(phi, code, self.problem.max_duration)
+                self.scans += 1
+                inside = np.min(self.problem.arm.limit_margin(scan.joints), axis=1) >= margin_needed
+                distance = np.where(inside, np.linalg.norm(scan.ee_world - goal, axis=1), np.inf)
+                distance[0] = np.inf  # the start of the curve is no move
+                k = int(np.argmin(distance))
+                bound = math.inf if forced is not None and slot == first_slot else current
+                if distance[k] < bound and (best is None or distance[k] < best[0]):
+                    best = (float(distance[k]), code, float(scan.tau[k]), scan.joints[k])
+            if best is None:
+                break
+            current, c[slot], x[slot], phi = best[0], best[1], best[2], best[3]
+            changed = True
+            if current <= self.target:
+                break
+        for slot in range(self.h):  # a stop code keeps the incumbent's duration, harmless
+            if c[slot] == 0 and slot >= first_slot:
+                x[slot] = 0.0
+        return (tuple(c), x) if changed else None
+
+    # -- search: Levenberg-Marquardt polish of the durations --------------------------------
+
+    def polish(self, c: tuple, x: np.ndarray) -> tuple[tuple, np.ndarray] | None:
+        """LM on the active durations of ``(c, x)``; the best feasible point found, or None."""
+        active = [i for i, code in enumerate(c) if code != 0]
+        if not active:
+            return None
+        goal = self.problem.goal
+        x = np.array(x, dtype=float)
+        current = self.evaluate(c, x)
+        if not self.feasible(current):
+            return None
+        improved = False
+        damping = 1e-6
+        eps = self.options.finite_difference
+        for _ in range(self.options.polish_iterations):
+            if current.error <= self.target:
+                break
+            r = current.end_effector - goal
+            J = np.empty((3, len(active)))
+            for col, i in enumerate(active):
+                step = eps if x[i] + eps <= self.upper[i] else -eps
+                probe = x.copy()
+                probe[i] += step
+                before = self.rollouts
+                J[:, col] = (self.evaluate(c, probe).end_effector - current.end_effector) / step
+                self.polish_rollouts += self.rollouts - before
+            accepted = False
+            for _ in range(4):  # raise the damping until a step improves
+                JtJ = J.T @ J
+                delta = np.linalg.solve(JtJ + damping * (np.trace(JtJ) / len(active) + 1e-12) * np.eye(len(active)), -J.T @ r)
+                trial = x.copy()
+                trial[active] = np.clip(x[active] + delta, self.lower[active], self.upper[active])
+                before = self.rollouts
+                candidate = self.evaluate(c, trial)
+                self.polish_rollouts += self.rollouts - before
+                if self.feasible(candidate) and candidate.error < current.error:
+                    x, current, accepted, improved = trial, candidate, True, True
+                    damping = max(damping / 10, 1e-9)
+                    break
+                damping *= 100
+            if not accepted:
+                break
+        return (c, x) if improved else None
+
+    # -- the search step MADS calls once per iteration --------------------------------------
+
+    def search(self, state: SearchState) -> Iterator[tuple[tuple, np.ndarray]]:
+        c, x = state.categorical, state.continuous
+        try:
+            if self.options.greedy and state.iteration == 0:
+                built = self.greedy(c, x, first_slot=0)
+                if built is not None:
+                    polished = self.polish(*built) if self.options.polish else None
+                    yield polished or built
+                    return
+            key = self._key(c, x)
+            if self.options.polish and key not in self.polished:
+                self.polished.add(key)
+                polished = self.polish(c, x)
+                if polished is not None:
+                    yield polished
+                    return
+            if self.options.greedy and state.objective > self.target:
+                last_active = max((i for i, code in enumerate(c) if code != 0), default=-1)
+                if last_active + 1 < self.h and key not in self.extended:
+                    self.extended.add(key)
+                    built = self.greedy(c, x, first_slot=last_active + 1)
+                    if built is not None:
+                        polished = self.polish(*built) if self.options.polish else None
+                        yield polished or built
+                        return
+                while self.restarts:  # diversify: greedy forced to start with another primitive
+                    built = self.greedy(self.problem.initial_primitives, x, first_slot=0, forced=self.restarts.pop(0))
+                    if built is not None:
+                        polished = self.polish(*built) if self.options.polish else None
+                        yield polished or built
+                        return
+        except _Budget:
+            return
+
+
+def plan(
+    problem: Problem,
+    seed: int | None = None,
+    max_evaluations: int | None = None,
+    *,
+    options: PlannerOptions | None = None,
+    progress: Callable[[int, float, float], None] | None = None,
+) -> PlanResult:
+    """Plan a reactionless path to the problem's goal.
+
+    Args:
+        problem: The problem (scenario, model, goal).
+        seed: Seed (default: the scenario's ``planner.seed``).
+        max_evaluations: Budget (default: the scenario's ``planner.max_evaluations``).
+        options: Further planner settings.
+        progress: Called as ``progress(evaluations, best_error, elapsed)`` when the
+            best feasible error improves.
+
+    Returns:
+        The best plan found; it stops as soon as the goal is within tolerance.
+    """
+    settings = problem.scenario.planner
+    base = options or PlannerOptions()
+    options = PlannerOptions(
+        **{
+            **base.__dict__,
+            "seed": settings.seed if seed is None else seed,
+            "max_evaluations": settings.max_evaluations if max_evaluations is None else max_evaluations,
+        }
+    )
+    planner = _Planner(problem, options, progress)
+    x0 = np.clip(np.asarray(problem.initial_durations, dtype=float), 0.0, problem.max_duration)
+    mads = minimize(
+        planner.blackbox,
+        tuple(problem.initial_primitives),
+        x0,
+        planner.lower,
+        planner.upper,
+        planner.neighbours,
+        search=planner.search,
+        options=MadsOptions(
+            max_evaluations=options.max_evaluations,
+            target_objective=planner.target,
+            extended_poll_trigger=options.extended_poll_trigger,
+            seed=options.seed,
+            min_frame_size=1e-9,
+        ),
+        callback=planner.mads_callback,
+    )
+    return _result(planner, mads)
+
+
+def _result(planner: _Planner, mads: MadsResult) -> PlanResult:
+    c, x = tuple(int(v) for v in mads.categorical), np.asarray(mads.continuous, dtype=float)
+    best = planner.evaluate(c, x) if planner._key(c, x) in planner.memo else planner.problem.evaluate(c, x)
+    # The best point is the best feasible one if any: search points pass through MADS too.
+    reached = planner.feasible(best) and best.error <= planner.problem.tolerance
+    stop = "max_evaluations" if mads.status == "stopped" else mads.status
+    return PlanResult(
+        reached=reached,
+        status="reached" if reached else "not_reached",
+        stop=stop,
+        error=best.error,
+        violation=best.violation,
+        margin=best.margin,
+        primitives=c,
+        durations=tuple(float(v) for v in x),
+        evaluations=planner.evaluations,
+        wall_time=time.perf_counter() - planner.start_time,
+        seed=planner.options.seed,
+        history=tuple(planner.history),
+        counts={
+            "rollouts": planner.rollouts,
+            "scans": planner.scans,
+            "polish_rollouts": planner.polish_rollouts,
+            "mads_evaluations": mads.evaluations,
+            "mads_iterations": mads.iterations,
+            **{f"mads_{k}": v for k, v in mads.counts.items()},
+        },
+    )
+
+
+def terminal_progress(stream=None, interval: float = 0.5) -> Callable[[int, float, float], None]:
+    """A progress printer for a terminal: best error, evaluations, elapsed, at most every ``interval`` s."""
+    stream = stream or sys.stderr
+    last = [-math.inf]
+
+    def report(evaluations: int, error: float, elapsed: float) -> None:
+        if elapsed - last[0] >= interval:
+            last[0] = elapsed
+            print(f"  best error {error:.3e} m   evaluations {evaluations:6d}   elapsed {elapsed:6.2f} s", file=stream, flush=True)
+
+    return report
