@@ -18,15 +18,20 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(HDC) simulate scenarios/paper_planar3.toml --segments "1:1.2,-2:0.9,3:1.5,-1:0.6,2:1.0" --out $(OUT)/simulated.json
-	$(HDC) verify $(OUT)/simulated.json --max-attitude-deviation 1e-8
-	@echo "demo outputs: $(OUT)/simulated.json"
+	$(HDC) plan scenarios/paper_planar3.toml --out $(OUT)/plan.json
+	$(HDC) verify $(OUT)/plan.json --max-attitude-deviation 1e-8 --max-position-error 0.001 > $(OUT)/verify.json
+	@echo "verify: $$($(PY) -c 'import json,sys; r=json.load(open(sys.argv[1])); print("attitude deviation %.3g rad, end-effector error %.3g m, joint-limit margin %.3f rad" % (r["attitude_deviation_max"], r["end_effector_error_to_goal"], r["joint_limit_margin"]))' $(OUT)/verify.json)"
+	$(HDC) replay $(OUT)/plan.json --html $(OUT)/replay.html
+	$(HDC) figures $(OUT)/plan.json --out-dir $(OUT)/figures
+	@echo "demo outputs: $(OUT)/plan.json $(OUT)/verify.json $(OUT)/replay.html $(OUT)/figures/"
 
 test: $(STAMP)
 	$(PY) -m pytest -q
 
 bench: $(STAMP)
+	$(PY) -m pip install --quiet -e '.[test,bench]'
 	$(HDC) bench rollout
+	$(HDC) bench planner
 
 clean:
 	rm -rf $(OUT) .pytest_cache build *.egg-info

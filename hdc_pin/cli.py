@@ -40,6 +40,14 @@ def _build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"hdc-pin {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_ArgumentParser)
 
+    p = sub.add_parser("plan", help="plan a reactionless path and write the plan file")
+    p.add_argument("scenario", type=Path)
+    p.add_argument("--out", required=True, type=Path, help="plan file to write (JSON)")
+    p.add_argument("--target", help="X,Y,Z: replaces the scenario's goal [m]")
+    p.add_argument("--seed", type=int, help="planner seed (default: the scenario's)")
+    p.add_argument("--max-evaluations", type=int, help="evaluation budget (default: the scenario's)")
+    p.add_argument("--quiet", action="store_true", help="print nothing but errors")
+
     p = sub.add_parser("simulate", help="roll out a given primitive sequence and write a plan file")
     p.add_argument("scenario", type=Path)
     p.add_argument("--segments", required=True, help='signed primitive:duration, e.g. "1:17.5,2:12.4,-3:1.1,0:7"')
@@ -56,12 +64,92 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--max-attitude-deviation", type=float, help="exit 1 if the attitude deviation exceeds this [rad]")
     p.add_argument("--max-position-error", type=float, help="exit 1 if the end effector misses the goal by more [m]")
 
+    p = sub.add_parser("replay", help="meshcat replay: live in the browser, or a self-contained HTML file")
+    p.add_argument("plan", type=Path)
+    p.add_argument("--html", type=Path, help="write one HTML file that plays offline instead of serving")
+    p.add_argument("--open", action="store_true", help="open the live viewer in a browser")
+
+    p = sub.add_parser("figures", help="PNG figures of a plan (the paper's Figs. 1-3 and the attitude deviation)")
+    p.add_argument("plan", type=Path)
+    p.add_argument("--out-dir", required=True, type=Path)
+
     p = sub.add_parser("bench", help="benchmarks")
     bench = p.add_subparsers(dest="bench", required=True, parser_class=_ArgumentParser)
     b = bench.add_parser("rollout", help="cost of a rate evaluation and of one evaluate, against the bare centroidal map")
     b.add_argument("--json", action="store_true")
     b.add_argument("--repeat", type=int, default=5, help="timing repeats; the best is kept")
+    b = bench.add_parser("planner", help="success, evaluations and time of the planner and its baselines")
+    b.add_argument("--json", action="store_true")
+    b.add_argument("--scenario", type=Path, help="default: scenarios/paper_planar3.toml")
+    b.add_argument("--seeds", type=int, default=5)
+    b.add_argument("--targets", type=int, default=50, help="random reachable targets")
+    b.add_argument("--budget", type=int, default=20000, help="evaluations per run (hdc-pin, rns)")
+    b.add_argument("--baseline-targets", type=int, default=10, help="random targets for NOMAD and random search")
+    b.add_argument("--baseline-budget", type=int, default=2000, help="evaluations per run for NOMAD and random search")
+    b.add_argument("--methods", default="hdc,nomad,rns,random", help="comma-separated subset of hdc,nomad,rns,random")
     return parser
+
+
+def _positive(name: str, value: int | None, minimum: int) -> None:
+    if value is not None and value < minimum:
+        raise ScenarioError(name, f"must be >= {minimum}, got {value}")
+
+
+def _cmd_plan(args: argparse.Namespace) -> int:
+    from .planner import plan, terminal_progress
+    from .problem import Problem
+
+    _positive("--seed", args.seed, 0)
+    _positive("--max-evaluations", args.max_evaluations, 1)
+    target = _parse_target(args.target) if args.target else None
+    problem = Problem.from_scenario(args.scenario, target=target)
+    show = not args.quiet
+    progress = terminal_progress() if show and sys.stderr.isatty() else None
+    result = plan(problem, seed=args.seed, max_evaluations=args.max_evaluations, progress=progress)
+    doc, _ = problem.write_plan(
+        args.out,
+        result.primitives,
+        result.durations,
+        result={
+            "evaluations": result.evaluations,
+            "wall_time": result.wall_time,
+            "seed": result.seed,
+            "stop": result.stop,
+            "planner_error": result.error,
+            "counts": result.counts,
+        },
+    )
+    status = doc["result"]["status"]
+    if show:
+        active = [(p, t) for p, t in zip(result.primitives, result.durations) if p != 0]
+        print(
+            f"{status}: end-effector error {doc['result']['position_error']:.3g} m "
+            f"(tolerance {problem.tolerance:g} m), attitude deviation (replay) "
+            f"{doc['result']['attitude_deviation_max']:.3g} rad, {result.evaluations} evaluations, "
+            f"{result.wall_time:.2f} s (stop: {result.stop})"
+        )
+        if result.stop == "unreachable":
+            print("the goal is farther from the system's fixed centre of mass than the arm can reach")
+        print("P:T = " + ",".join(f"{p}:{t:.4f}" for p, t in active))
+        print(f"wrote {args.out}")
+    return 0 if status == "reached" else 1
+
+
+def _cmd_replay(args: argparse.Namespace) -> int:
+    from .viz import replay
+
+    out = replay(args.plan, args.html, open_browser=args.open)
+    if out is not None:
+        print(f"wrote {out}")
+    return 0
+
+
+def _cmd_figures(args: argparse.Namespace) -> int:
+    from .figures import write_figures
+
+    for path in write_figures(args.plan, args.out_dir):
+        print(f"wrote {path}")
+    return 0
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
@@ -118,14 +206,38 @@ def _cmd_verify(args: argparse.Namespace) -> int:
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
-    from .bench import bench_rollout, format_rollout_table
+    from . import bench
 
-    rows = bench_rollout(repeat=args.repeat)
-    print(json.dumps(rows, indent=2) if args.json else format_rollout_table(rows))
+    if args.bench == "rollout":
+        _positive("--repeat", args.repeat, 1)
+        rows = bench.bench_rollout(repeat=args.repeat)
+        print(json.dumps(rows, indent=2) if args.json else bench.format_rollout_table(rows))
+        return 0
+    methods = tuple(m.strip() for m in args.methods.split(",") if m.strip())
+    unknown = [m for m in methods if m not in bench.PLANNER_METHODS]
+    if unknown or not methods:
+        raise ScenarioError("--methods", f"unknown method {unknown[0] if unknown else ''!r}; known: {', '.join(bench.PLANNER_METHODS)}")
+    for name in ("seeds", "targets", "budget", "baseline_targets", "baseline_budget"):
+        _positive(f"--{name.replace('_', '-')}", getattr(args, name), 1)
+    progress = None if args.json else (lambda row: print(f"  done: {row['case']} / {row['method']}", file=sys.stderr, flush=True))
+    rows = bench.bench_planner(
+        args.scenario,
+        seeds=args.seeds,
+        targets=args.targets,
+        budget=args.budget,
+        baseline_targets=args.baseline_targets,
+        baseline_budget=args.baseline_budget,
+        methods=methods,
+        progress=progress,
+    )
+    print(json.dumps(rows, indent=2) if args.json else bench.format_planner_table(rows))
     return 0
 
 
 _COMMANDS = {
+    "plan": _cmd_plan,
+    "replay": _cmd_replay,
+    "figures": _cmd_figures,
     "simulate": _cmd_simulate,
     "primitives": _cmd_primitives,
     "verify": _cmd_verify,

@@ -322,3 +322,18 @@ def ee_and_com_in_base(arm: FloatingArm, data: pin.Data, q: np.ndarray) -> tuple
     com = pin.centerOfMass(arm.model, data, q).copy()  # also runs forward kinematics
     ee = pin.updateFramePlacement(arm.model, data, arm.ee_frame_id).translation.copy()
     return ee, com
+
+
+def reach_bound(arm: FloatingArm) -> float:
+    """An upper bound of ``|p_ee - c|`` over all configurations [m].
+
+    ``|p_ee - c| <= |p_ee - r_b| + |r_b - c|``, and both terms are at most the
+    length ``L`` of the kinematic tree (every joint offset, the largest body
+    CoM offset and the end-effector frame offset), so ``2 L`` bounds the reach
+    of the end effector from the fixed system CoM, whatever the joints do.
+    """
+    model = arm.model
+    joints = sum(float(np.linalg.norm(model.jointPlacements[j].translation)) for j in range(2, model.njoints))
+    lever = max(float(np.linalg.norm(model.inertias[j].lever)) for j in range(1, model.njoints))
+    frame = model.frames[arm.ee_frame_id]
+    return 2.0 * (joints + lever + float(np.linalg.norm(frame.placement.translation)))

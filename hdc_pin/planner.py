@@ -41,6 +41,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .mads import MadsOptions, MadsProgress, MadsResult, SearchState, minimize
+from .model import reach_bound
 from .problem import Evaluation, Problem
 
 
@@ -87,7 +88,9 @@ class PlanResult:
     Attributes:
         reached: The goal was reached within tolerance, within the limits.
         status: ``"reached"`` or ``"not_reached"``.
-        stop: Why the search stopped (MADS's status, or ``"max_evaluations"``).
+        stop: Why the search stopped: MADS's status (``"target_reached"``,
+            ``"max_evaluations"``, ``"min_frame_size"``, ...) or ``"unreachable"`` when the
+            goal is farther from the fixed CoM than :func:`~hdc_pin.model.reach_bound`.
         error: End-effector distance to the goal of the best plan [m].
         violation: Joint-limit violation of the best plan [rad].
         margin: Smallest distance to a joint limit along the best plan [rad].
@@ -191,6 +194,8 @@ class _Planner:
         return e.error, [self.constraint(e)]
 
     def mads_callback(self, progress: MadsProgress) -> bool:
+        if self.progress is not None:  # a heartbeat; the printer throttles itself
+            self.progress(self.evaluations, self.best_error, time.perf_counter() - self.start_time)
         return self.evaluations >= self.options.max_evaluations
 
     # -- neighbourhood ------------------------------------------------------------------
@@ -392,6 +397,13 @@ def plan(
     )
     planner = _Planner(problem, options, progress)
     x0 = np.clip(np.asarray(problem.initial_durations, dtype=float), 0.0, problem.max_duration)
+    distance = float(np.linalg.norm(problem.goal - problem.integrator.com_world))
+    if distance > reach_bound(problem.arm):
+        # Provably out of reach from the fixed CoM: report the initial guess at once.
+        c0 = tuple(problem.initial_primitives)
+        planner.evaluate(c0, x0)
+        return _result(planner, None, c0, x0, stop="unreachable")
+    x0 = np.clip(np.asarray(problem.initial_durations, dtype=float), 0.0, problem.max_duration)
     mads = minimize(
         planner.blackbox,
         tuple(problem.initial_primitives),
@@ -409,15 +421,15 @@ def plan(
         ),
         callback=planner.mads_callback,
     )
-    return _result(planner, mads)
-
-
-def _result(planner: _Planner, mads: MadsResult) -> PlanResult:
-    c, x = tuple(int(v) for v in mads.categorical), np.asarray(mads.continuous, dtype=float)
-    best = planner.evaluate(c, x) if planner._key(c, x) in planner.memo else planner.problem.evaluate(c, x)
-    # The best point is the best feasible one if any: search points pass through MADS too.
-    reached = planner.feasible(best) and best.error <= planner.problem.tolerance
     stop = "max_evaluations" if mads.status == "stopped" else mads.status
+    return _result(planner, mads, tuple(int(v) for v in mads.categorical), np.asarray(mads.continuous), stop)
+
+
+def _result(planner: _Planner, mads: MadsResult | None, c: tuple, x: np.ndarray, stop: str) -> PlanResult:
+    x = np.asarray(x, dtype=float)
+    # MADS's best point is the best feasible one if any (search points pass through MADS too).
+    best = planner.memo.get(planner._key(c, x)) or planner.problem.evaluate(c, x)
+    reached = planner.feasible(best) and best.error <= planner.problem.tolerance
     return PlanResult(
         reached=reached,
         status="reached" if reached else "not_reached",
@@ -435,9 +447,9 @@ def _result(planner: _Planner, mads: MadsResult) -> PlanResult:
             "rollouts": planner.rollouts,
             "scans": planner.scans,
             "polish_rollouts": planner.polish_rollouts,
-            "mads_evaluations": mads.evaluations,
-            "mads_iterations": mads.iterations,
-            **{f"mads_{k}": v for k, v in mads.counts.items()},
+            "mads_evaluations": 0 if mads is None else mads.evaluations,
+            "mads_iterations": 0 if mads is None else mads.iterations,
+            **({} if mads is None else {f"mads_{k}": v for k, v in mads.counts.items()}),
         },
     )
 

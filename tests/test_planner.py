@@ -1,0 +1,103 @@
+"""The planner: the paper's study, random reachable targets, budgets, unreachable goals."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from hdc_pin.bench import random_reachable_targets
+from hdc_pin.cli import main
+from hdc_pin.planner import _Planner, PlannerOptions, plan
+from hdc_pin.problem import Problem
+
+from conftest import PAPER_SCENARIO
+
+PAPER_XI = PAPER_SCENARIO.with_name("paper_planar3_xi.toml")
+
+
+@pytest.fixture(scope="module")
+def paper_problem():
+    return Problem.from_scenario(PAPER_SCENARIO)
+
+
+@pytest.mark.parametrize("scenario", [PAPER_SCENARIO, PAPER_XI])
+def test_paper_study_plans_and_verifies(scenario, tmp_path, capsys):
+    out = tmp_path / "plan.json"
+    assert main(["plan", str(scenario), "--out", str(out), "--quiet"]) == 0
+    assert capsys.readouterr().out == ""  # --quiet
+    doc = json.loads(out.read_text())
+    assert doc["result"]["status"] == "reached"
+    assert doc["result"]["position_error"] <= 1e-3
+    assert doc["result"]["joint_limit_violation"] == 0.0 and doc["result"]["joint_limit_margin"] > 0
+    assert main(["verify", str(out)]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["attitude_deviation_max"] <= 1e-8
+    assert report["end_effector_error_to_goal"] <= 1e-3
+    assert report["joint_limit_violation"] == 0.0
+
+
+def test_random_reachable_targets(paper_problem):
+    for goal in random_reachable_targets(paper_problem, 6, seed=7):
+        result = plan(Problem.from_scenario(PAPER_SCENARIO, target=goal), seed=0, max_evaluations=3000)
+        assert result.reached, (goal, result.error)
+        assert result.error <= 1e-3 and result.margin > 0
+
+
+def test_budget_is_respected_and_seeded(paper_problem):
+    far = Problem.from_scenario(PAPER_SCENARIO, target=[5.0, 0.0, 0.0])  # beyond the arm, within the crude bound
+    first = plan(far, seed=3, max_evaluations=300)
+    assert not first.reached and first.status == "not_reached"
+    assert first.evaluations <= 300
+    again = plan(far, seed=3, max_evaluations=300)
+    assert again.primitives == first.primitives and again.durations == first.durations
+
+
+def test_unreachable_target_exits_1_with_a_plan(tmp_path, capsys):
+    out = tmp_path / "plan.json"
+    assert main(["plan", str(PAPER_SCENARIO), "--target", "10,10,0", "--out", str(out)]) == 1
+    assert "farther from the system's fixed centre of mass" in capsys.readouterr().out
+    doc = json.loads(out.read_text())
+    assert doc["result"]["status"] == "not_reached" and doc["result"]["stop"] == "unreachable"
+    assert doc["result"]["position_error"] > 10
+    out2 = tmp_path / "plan2.json"
+    assert main(["plan", str(PAPER_SCENARIO), "--target", "5,0,0", "--max-evaluations", "200", "--out", str(out2), "--quiet"]) == 1
+    doc = json.loads(out2.read_text())
+    assert doc["result"]["status"] == "not_reached" and doc["result"]["evaluations"] <= 200
+
+
+def test_neighbourhood(paper_problem):
+    planner = _Planner(paper_problem, PlannerOptions())
+    c = (1, -3, 2, 0, 0, 0, 0, 0, 0, 0)
+    neighbours = planner.neighbours(c)
+    assert len(neighbours) == len(set(neighbours)) and c not in neighbours
+    assert all(len(n) == 10 and all(v in paper_problem.allowed_primitives for v in n) for n in neighbours)
+    assert (-1, -3, 2, 0, 0, 0, 0, 0, 0, 0) in neighbours  # sign flip
+    assert (1, 2, 0, 0, 0, 0, 0, 0, 0, 0) in neighbours  # delete slot 2
+    assert (-3, 1, 2, 0, 0, 0, 0, 0, 0, 0) in neighbours  # swap
+    assert (1, -3, 2, -2, 0, 0, 0, 0, 0, 0) in neighbours  # extend
+    assert (1, 1, 2, 0, 0, 0, 0, 0, 0, 0) in neighbours  # change a slot
+
+
+def test_positive_directions_only_are_respected():
+    problem = Problem.from_scenario(PAPER_XI)
+    assert problem.allowed_primitives == (0, 1, 2, 3)
+    result = plan(problem)
+    assert result.reached and all(p >= 0 for p in result.primitives)
+
+
+@pytest.mark.parametrize("argv, message", [(["--seed", "-1"], "--seed"), (["--max-evaluations", "0"], "--max-evaluations")])
+def test_plan_bad_options_exit_2(argv, message, tmp_path, capsys):
+    out = tmp_path / "plan.json"
+    assert main(["plan", str(PAPER_SCENARIO), "--out", str(out), *argv]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1
+    assert not out.exists()
+
+
+def test_plan_result_fields(paper_problem):
+    result = plan(paper_problem, seed=0)
+    assert result.reached and result.evaluations > 0 and result.wall_time > 0
+    assert result.history and result.history[-1][1] == pytest.approx(result.error)
+    assert np.all(np.asarray(result.durations) >= 0)
