@@ -184,10 +184,7 @@ def run_rns_control(
         A_g = pin.computeCentroidalMap(model, data, q)
         H = A_g[3 + np.array(rows)][:, cols]
         N = np.eye(arm.n) - np.linalg.pinv(H) @ H
-        pin.computeJointJacobians(model, data, q)
-        J_ee = pin.getFrameJacobian(model, data, arm.ee_frame_id, pin.LOCAL_WORLD_ALIGNED)[:3, cols]
-        J_com = pin.jacobianCenterOfMass(model, data, q, False)[:, cols]
-        J = J_ee - J_com
+        J = integrator.ee_jacobian(phi)
         ee, _ = integrator.ee_and_base_in_world(phi)
         JN = J @ N
         JN_pinv = np.linalg.pinv(JN, rcond=1e-6)

@@ -23,7 +23,11 @@ structure of the problem: every primitive's path is a curve, cheap to scan.
    they improve while staying feasible. With two or more active slots it
    converges quadratically; with one it is the closest point along the
    curve.
-3. *Restarts*: when neither helps, the greedy construction again from the
+3. *Finishing*: in the slots the greedy construction leaves free (three),
+   the primitives whose end-effector tangents ``J* qdot^a`` reach the goal
+   by non-negative least squares (a first-order step with well-spread
+   directions, where greedy choices all point the same way), then polished.
+4. *Restarts*: when none of these helps, the greedy construction again from the
    start, its first slot forced to each signed primitive in turn.
 
 Evaluations are counted honestly: every rollout of a sequence counts one,
@@ -39,7 +43,9 @@ from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.optimize
 
+from .exceptions import SingularPrimitive
 from .mads import MadsOptions, MadsProgress, MadsResult, SearchState, minimize
 from .model import reach_bound
 from .problem import Evaluation, Problem
@@ -147,6 +153,9 @@ class _Planner:
         self.upper = np.full(self.h, p.max_duration)
         self.target = self.options.target_fraction * p.tolerance
         self.restarts = [code for code in self.codes if code != 0]  # greedy restarts, one per code
+        # Slots the greedy construction leaves to the finishing step: one per task dimension.
+        self.reserve = min(3, max(0, self.h - 1))
+        self.finish_trust = 1.0  # [rad] largest first-order step of one slot
 
     # -- evaluations ------------------------------------------------------------------
 
@@ -257,7 +266,7 @@ class _Planner:
         current = float(np.linalg.norm(integrator.ee_and_base_in_world(phi)[0] - goal))
         margin_needed = self.options.limit_margin
         changed = False
-        for slot in range(first_slot, self.h):
+        for slot in range(first_slot, max(first_slot, self.h - self.reserve)):
             best = None
             for code in self.codes:
                 if code == 0 or (forced is not None and slot == first_slot and code != forced):
@@ -283,19 +292,68 @@ class _Planner:
                 x[slot] = 0.0
         return (tuple(c), x) if changed else None
 
+    # -- search: the finishing step (tangent basis, non-negative least squares) ---------------
+
+    def finish(self, c: tuple, x: np.ndarray) -> tuple[tuple, np.ndarray] | None:
+        """Append up to three primitives whose end-effector tangents reach the goal.
+
+        At the end configuration of ``(c, x)`` every signed primitive moves the
+        end effector along a tangent ``a = J* qdot^a``. The non-negative least
+        squares problem ``min |A t - (p_goal - p_ee)|, t >= 0`` over all signed
+        tangents (scipy's NNLS) picks at most three of them with durations
+        ``t``: a first-order step to the goal that uses well-spread directions,
+        which the polish then makes exact. Returns the polished point, or None.
+        """
+        last_active = max((i for i, code in enumerate(c) if code != 0), default=-1)
+        free = self.h - 1 - last_active
+        if free < 1:
+            return None
+        integrator = self.problem.integrator
+        phi = self.state_after(c, x, last_active + 1) if last_active >= 0 else self.problem.start.copy()
+        self._spend()
+        self.rollouts += 1  # the prefix rollout
+        ee, _ = integrator.ee_and_base_in_world(phi)
+        J = integrator.ee_jacobian(phi)
+        codes, columns = [], []
+        for code in self.codes:
+            if code == 0:
+                continue
+            try:
+                rate = integrator.rate_function(code)
+                joints = list(integrator.primitive(code).joints)
+                y = [phi[j] for j in joints]
+                columns.append(J[:, joints] @ np.asarray(rate(y, y, 0.0)))
+                codes.append(code)
+            except SingularPrimitive:
+                continue
+        if not codes:
+            return None
+        t, _ = scipy.optimize.nnls(np.array(columns).T, self.problem.goal - ee)
+        chosen = [k for k in np.argsort(-t) if t[k] > 0][:free]
+        if not chosen:
+            return None
+        # A first-order step is trusted up to 1 rad per slot; the polish goes on from there.
+        scale = min(1.0, self.finish_trust / max(float(t[k]) for k in chosen))
+        c2, x2 = list(c), np.array(x, dtype=float)
+        for slot, k in enumerate(chosen, start=last_active + 1):
+            c2[slot], x2[slot] = codes[k], min(scale * float(t[k]), self.problem.max_duration)
+        candidate = (tuple(c2), x2)
+        polished = self.polish(*candidate, only=range(last_active + 1, self.h))
+        return polished or candidate
+
     # -- search: Levenberg-Marquardt polish of the durations --------------------------------
 
-    def polish(self, c: tuple, x: np.ndarray) -> tuple[tuple, np.ndarray] | None:
-        """LM on the active durations of ``(c, x)``; the best feasible point found, or None."""
-        active = [i for i, code in enumerate(c) if code != 0]
+    def polish(self, c: tuple, x: np.ndarray, only: Sequence[int] | None = None) -> tuple[tuple, np.ndarray] | None:
+        """LM on the active durations of ``(c, x)`` (or those in ``only``); the best feasible point found, or None."""
+        active = [i for i, code in enumerate(c) if code != 0 and (only is None or i in only)]
         if not active:
             return None
         goal = self.problem.goal
         x = np.array(x, dtype=float)
         current = self.evaluate(c, x)
-        if not self.feasible(current):
+        if not self.feasible(current) and only is None:
             return None
-        improved = False
+        improved = slow = False
         damping = 1e-6
         eps = self.options.finite_difference
         for _ in range(self.options.polish_iterations):
@@ -320,24 +378,50 @@ class _Planner:
                 candidate = self.evaluate(c, trial)
                 self.polish_rollouts += self.rollouts - before
                 if self.feasible(candidate) and candidate.error < current.error:
+                    slow = candidate.error > 0.9 * current.error
                     x, current, accepted, improved = trial, candidate, True, True
                     damping = max(damping / 10, 1e-9)
                     break
                 damping *= 100
-            if not accepted:
-                break
+            if not accepted or slow:
+                break  # no step, or under 10 % per step: a bound or a local minimum, not worth more
+        self.polished.add(self._key(c, x))  # polishing it again would give the same answer
         return (c, x) if improved else None
+
+    def _merit(self, c: tuple, x: np.ndarray) -> tuple[bool, float]:
+        """Sort key of a point: feasible first, then by error."""
+        e = self.evaluate(c, x)
+        return (not self.feasible(e), e.error)
+
+    def _improve(self, c: tuple, x: np.ndarray) -> tuple[tuple, np.ndarray]:
+        """Polish a constructed point, then finish it in the reserved slots if still short."""
+        if not self.options.polish:
+            return c, x
+        c, x = self.polish(c, x) or (c, x)
+        if self.evaluate(c, x).error > self.target:
+            finished = self.finish(c, x)
+            if finished is not None and self.evaluate(*finished).error < self.evaluate(c, x).error:
+                return finished
+        return c, x
 
     # -- the search step MADS calls once per iteration --------------------------------------
 
     def search(self, state: SearchState) -> Iterator[tuple[tuple, np.ndarray]]:
         c, x = state.categorical, state.continuous
         try:
-            if self.options.greedy and state.iteration == 0:
-                built = self.greedy(c, x, first_slot=0)
-                if built is not None:
-                    polished = self.polish(*built) if self.options.polish else None
-                    yield polished or built
+            if state.iteration == 0:
+                # From the start: first the finishing step alone (enough for a nearby goal),
+                # then the greedy construction if that does not reach the goal.
+                candidates = []
+                finished = self.finish(c, x) if self.options.polish else None
+                if finished is not None:
+                    candidates.append(finished)
+                if finished is None or self.evaluate(*finished).error > self.target:
+                    built = self.greedy(c, x, first_slot=0) if self.options.greedy else None
+                    if built is not None:
+                        candidates.append(self._improve(*built))
+                if candidates:  # the better first: MADS stops at the first improvement
+                    yield from sorted(candidates, key=lambda p: self._merit(*p))
                     return
             key = self._key(c, x)
             if self.options.polish and key not in self.polished:
@@ -350,16 +434,18 @@ class _Planner:
                 last_active = max((i for i, code in enumerate(c) if code != 0), default=-1)
                 if last_active + 1 < self.h and key not in self.extended:
                     self.extended.add(key)
+                    finished = self.finish(c, x) if self.options.polish else None
+                    if finished is not None:
+                        yield finished
+                        return
                     built = self.greedy(c, x, first_slot=last_active + 1)
                     if built is not None:
-                        polished = self.polish(*built) if self.options.polish else None
-                        yield polished or built
+                        yield self._improve(*built)
                         return
                 while self.restarts:  # diversify: greedy forced to start with another primitive
                     built = self.greedy(self.problem.initial_primitives, x, first_slot=0, forced=self.restarts.pop(0))
                     if built is not None:
-                        polished = self.polish(*built) if self.options.polish else None
-                        yield polished or built
+                        yield self._improve(*built)
                         return
         except _Budget:
             return

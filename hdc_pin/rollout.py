@@ -47,6 +47,7 @@ from operator import mul, sub
 from dataclasses import dataclass, field
 
 import numpy as np
+import pinocchio as pin
 
 from .exceptions import ScenarioError, SingularPrimitive
 from .model import FloatingArm, ee_and_com_in_base
@@ -236,6 +237,21 @@ class PathIntegrator:
         q = self.arm.configuration(phi, out=self.q_work)
         ee, com = ee_and_com_in_base(self.arm, self.data, q)
         return self.com_world + ee - com, self.com_world - com
+
+    def ee_jacobian(self, phi: np.ndarray) -> np.ndarray:
+        """``J* = J_ee - J_com`` (3, n): end-effector velocity, world frame, per joint rate.
+
+        With the CoM fixed and the attitude held, ``p_ee,world = c_0 + (p_ee - c)(phi)``,
+        so this is the Jacobian of the end effector under reactionless motion.
+        """
+        arm, data = self.arm, self.data
+        q = arm.configuration(phi, out=self.q_work)
+        cols = list(arm.v_index)
+        pin.computeJointJacobians(arm.model, data, q)
+        pin.updateFramePlacements(arm.model, data)
+        J_ee = pin.getFrameJacobian(arm.model, data, arm.ee_frame_id, pin.LOCAL_WORLD_ALIGNED)[:3, cols]
+        J_com = pin.jacobianCenterOfMass(arm.model, data, q, False)[:, cols]
+        return J_ee - J_com
 
     def _check(self, segments: Sequence[Segment]) -> None:
         for k, seg in enumerate(segments):
