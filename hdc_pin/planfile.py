@@ -251,6 +251,9 @@ def parse_plan(doc: Any, path: str | Path) -> Plan:
         raise PlanFileError(path, "trajectory needs at least 2 samples")
     if np.any(np.diff(time) < 0):
         raise PlanFileError(path, "trajectory.time decreases")
+    quaternions = _array(doc, "trajectory.base_orientation_xyzw", (N, 4), path)
+    if np.any(np.abs(np.linalg.norm(quaternions, axis=1) - 1.0) > 1e-6):
+        raise PlanFileError(path, "trajectory.base_orientation_xyzw holds quaternions that are not unit length")
     segment_index = _array(doc, "trajectory.segment", (N,), path).astype(int) if "segment" in doc["trajectory"] else np.zeros(N, dtype=int)
     return Plan(
         path=path,
@@ -269,7 +272,7 @@ def parse_plan(doc: Any, path: str | Path) -> Plan:
         joints_path=_array(doc, "trajectory.joints", (N, n), path),
         joint_velocities=_array(doc, "trajectory.joint_velocities", (N, n), path),
         base_position=_array(doc, "trajectory.base_position", (N, 3), path),
-        base_orientation_xyzw=_array(doc, "trajectory.base_orientation_xyzw", (N, 4), path),
+        base_orientation_xyzw=quaternions,
         end_effector_path=_array(doc, "trajectory.end_effector", (N, 3), path),
         segment_index=segment_index,
     )

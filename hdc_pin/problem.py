@@ -11,20 +11,23 @@
 
 from __future__ import annotations
 
+import hashlib
 import math
+import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from .exceptions import ScenarioError
+from .compose import example_robot_urdf, mount_arm_on_box
+from .exceptions import ModelError, ScenarioError
 from .model import FloatingArm, load_floating_arm
 from .momentum import check_free_axes_stay_still
 from .primitives import Primitive, rate_bound
 from .rollout import PathIntegrator, RolloutOptions, Segment, Trajectory
 from .scenario import Scenario, load_scenario
-from .planfile import build_plan, parse_plan, write_plan
+from .planfile import build_plan, parse_plan, write_atomically, write_plan
 from .verify import replay_plan
 
 
@@ -153,7 +156,7 @@ class Problem:
         if target is not None:
             scenario = scenario.with_target(tuple(target))
         arm = load_floating_arm(
-            scenario.urdf_path,
+            compose_scenario_urdf(scenario),
             scenario.end_effector,
             scenario.controlled_axes,
             joints=scenario.joints,
@@ -204,14 +207,19 @@ class Problem:
         """Dense samples of ``(P, T)`` for the plan file."""
         return self.integrator.trajectory(self.to_segments(primitives, durations))
 
-    def plan_document(self, out: str | Path, primitives: Sequence[int], durations: Sequence[float]) -> tuple[dict, Trajectory]:
-        """The plan document of ``(P, T)`` for a plan file at ``out`` (its ``result`` still empty)."""
+    def plan_document(
+        self, out: str | Path, primitives: Sequence[int], durations: Sequence[float], urdf_path: Path | None = None
+    ) -> tuple[dict, Trajectory]:
+        """The plan document of ``(P, T)`` for a plan file at ``out`` (its ``result`` still empty).
+
+        ``urdf_path`` is the URDF the plan points at (default: the one the model was built from).
+        """
         segments = self.to_segments(primitives, durations)
         trajectory = self.integrator.trajectory(segments)
         opts = self.integrator.options
         doc = build_plan(
             plan_path=Path(out),
-            urdf_path=self.urdf_path,
+            urdf_path=urdf_path or self.urdf_path,
             end_effector=self.arm.end_effector,
             joints=self.arm.joint_names,
             controlled_axes=self.arm.controlled_axes,
@@ -248,7 +256,13 @@ class Problem:
         Returns:
             The document written and the replay report.
         """
-        doc, trajectory = self.plan_document(out, primitives, durations)
+        out = Path(out)
+        urdf = self.urdf_path
+        if self.scenario.base is not None:  # a composed model travels with its plan
+            urdf = out.with_suffix(".urdf")
+        doc, trajectory = self.plan_document(out, primitives, durations, urdf_path=urdf)
+        if urdf != self.urdf_path:
+            write_atomically(urdf, self.urdf_path.read_text())
         report = replay_plan(parse_plan(doc, out)).report
         error = float(np.linalg.norm(trajectory.end_effector[-1] - self.goal))
         doc["result"] = {
@@ -263,3 +277,30 @@ class Problem:
         write_plan(out, doc)
         return doc, report
 
+
+
+def compose_scenario_urdf(scenario: Scenario) -> Path:
+    """The URDF of a scenario's robot: its file, or the arm composed onto ``[robot.base]``.
+
+    A composed URDF is written once to the temporary folder, named by a hash
+    of its inputs (it is copied next to each plan written from the problem).
+    """
+    if scenario.base is None:
+        return scenario.urdf_path
+    arm_urdf = scenario.urdf_path if scenario.urdf_path is not None else example_robot_urdf(scenario.arm)
+    base = scenario.base
+    if not arm_urdf.is_file():
+        raise ModelError(str(arm_urdf), "URDF file not found")
+    digest = hashlib.sha1(repr((arm_urdf.read_bytes(), base)).encode()).hexdigest()[:16]
+    target = Path(tempfile.gettempdir()) / "hdc-pin-composed" / f"{scenario.path.stem}-{digest}.urdf"
+    if target.is_file():
+        return target
+    return mount_arm_on_box(
+        arm_urdf,
+        target,
+        mass=base.mass,
+        size=base.size,
+        mount_xyz=base.mount_xyz,
+        mount_rpy=base.mount_rpy,
+        inertia=base.inertia,
+    )

@@ -81,12 +81,63 @@ class PlannerSettings:
 
 
 @dataclass(frozen=True)
+class BaseSettings:
+    """The ``[robot.base]`` table: a box-shaped satellite bus.
+
+    Attributes:
+        mass: [kg] (> 0).
+        size: Box (x, y, z) [m] (> 0).
+        inertia: Optional (ixx, iyy, izz) about the bus CoM [kg m^2]; default the solid box's.
+        mount_xyz: Arm root position in the bus frame (bus CoM) [m].
+        mount_rpy: Arm root orientation, roll-pitch-yaw [rad].
+    """
+
+    mass: float
+    size: tuple[float, float, float]
+    inertia: tuple[float, float, float] | None = None
+    mount_xyz: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    mount_rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+_BASE_KEYS = {"mass", "size", "inertia", "mount_xyz", "mount_rpy"}
+
+
+def _parse_base(table: Any) -> BaseSettings:
+    if not isinstance(table, dict):
+        raise ScenarioError("robot.base", "must be a table")
+    unknown = sorted(set(table) - _BASE_KEYS)
+    if unknown:
+        raise ScenarioError(f"robot.base.{unknown[0]}", f"unknown key (known: {', '.join(sorted(_BASE_KEYS))})")
+    for key in ("mass", "size"):
+        if key not in table:
+            raise ScenarioError(f"robot.base.{key}", "missing key")
+    mass = check_number("robot.base.mass", table["mass"], positive=True)
+    size = check_vector("robot.base.size", table["size"], 3)
+    if any(v <= 0 for v in size):
+        raise ScenarioError("robot.base.size", f"must be three sizes > 0, got {size}")
+    inertia = None
+    if "inertia" in table:
+        inertia = check_vector("robot.base.inertia", table["inertia"], 3)
+        if any(v <= 0 for v in inertia):
+            raise ScenarioError("robot.base.inertia", f"must be three moments > 0, got {inertia}")
+    return BaseSettings(
+        mass=mass,
+        size=tuple(size),
+        inertia=None if inertia is None else tuple(inertia),
+        mount_xyz=tuple(check_vector("robot.base.mount_xyz", table.get("mount_xyz", [0, 0, 0]), 3)),
+        mount_rpy=tuple(check_vector("robot.base.mount_rpy", table.get("mount_rpy", [0, 0, 0]), 3)),
+    )
+
+
+@dataclass(frozen=True)
 class Scenario:
     """A parsed scenario file; paths resolved relative to the file.
 
     Attributes:
         path: The scenario file.
-        urdf_path: The robot URDF (base + arm).
+        urdf_path: The robot URDF (base + arm, or the arm alone with ``base``), or None.
+        arm: An example-robot-data robot name instead of ``urdf_path``.
+        base: The satellite bus to mount the arm on, or None if the URDF has its base.
         end_effector: End-effector frame name.
         controlled_axes: Base attitude axes held fixed.
         joints: Planned joints (None: every movable joint).
@@ -99,7 +150,9 @@ class Scenario:
     """
 
     path: Path
-    urdf_path: Path
+    urdf_path: Path | None
+    arm: str | None
+    base: BaseSettings | None
     end_effector: str
     controlled_axes: str
     joints: tuple[str, ...] | None
@@ -201,11 +254,13 @@ def _parse(path: Path, doc: dict) -> Scenario:
     goal = _table(doc, "goal", required=True)
     planner = _table(doc, "planner", required=False)
 
-    if "arm" in robot or "base" in robot:
-        raise ScenarioError("robot.arm", "composing an arm with a base is not supported yet; give robot.urdf")
-    if "urdf" not in robot:
-        raise ScenarioError("robot.urdf", "missing key")
-    urdf_path = (path.parent / _check_string("robot.urdf", robot["urdf"])).resolve()
+    if ("urdf" in robot) == ("arm" in robot):
+        raise ScenarioError("robot", "give exactly one of robot.urdf (a file) or robot.arm (an example-robot-data name)")
+    arm_name = _check_string("robot.arm", robot["arm"]) if "arm" in robot else None
+    urdf_path = None if arm_name else (path.parent / _check_string("robot.urdf", robot["urdf"])).resolve()
+    base = _parse_base(robot["base"]) if "base" in robot else None
+    if arm_name is not None and base is None:
+        raise ScenarioError("robot.base", "robot.arm needs a [robot.base] table (mass, size) to mount it on")
     if "end_effector" not in robot:
         raise ScenarioError("robot.end_effector", "missing key")
     end_effector = _check_string("robot.end_effector", robot["end_effector"])
@@ -247,6 +302,8 @@ def _parse(path: Path, doc: dict) -> Scenario:
     return Scenario(
         path=path.resolve(),
         urdf_path=urdf_path,
+        arm=arm_name,
+        base=base,
         end_effector=end_effector,
         controlled_axes=axes,
         joints=joints,

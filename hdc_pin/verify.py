@@ -18,7 +18,8 @@ kind. From the plan's samples alone (joints, joint velocities, times) it
    (two-point Gauss-Legendre; ``[., .]`` is the se(3) bracket),
 4. measures the base attitude deviation ``|log3 R(t)|`` [rad] (and per axis),
    the end effector from forward kinematics of the integrated pose against
-   the plan's samples and the goal, the CoM drift and the joint-limit margin.
+   the plan's samples and the goal, the CoM drift, the joint-limit margin and
+   the smallest distance between non-adjacent collision bodies (coal).
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from .collision import CollisionChecker
 from .model import FloatingArm, load_floating_arm
 from .momentum import solve_base_twist
 from .planfile import Plan
@@ -85,12 +87,38 @@ def _hermite(p0: np.ndarray, p1: np.ndarray, v0: np.ndarray, v1: np.ndarray, dt:
     return value, rate
 
 
-def replay_plan(plan: Plan, substeps: int = 1) -> Replay:
+def _clearance_along(arm: FloatingArm, plan: Plan, max_checks: int) -> dict:
+    """Smallest collision distance over (up to ``max_checks`` evenly spread) samples."""
+    checker = CollisionChecker(arm)
+    pairs = len(checker.pair_names)
+    if pairs == 0 or max_checks == 0:
+        return {"collision_distance_min": None, "collision_pair": None, "collision_pairs_checked": pairs, "collision_samples": 0}
+    N = plan.time.size
+    indices = np.unique(np.linspace(0, N - 1, min(N, max_checks)).round().astype(int))
+    best = None
+    for i in indices:
+        q = arm.configuration(plan.joints_path[i])
+        q[:3] = plan.base_position[i]
+        q[3:7] = plan.base_orientation_xyzw[i] / np.linalg.norm(plan.base_orientation_xyzw[i])
+        found = checker.clearance(q)
+        if best is None or found.distance < best.distance:
+            best = found
+    return {
+        "collision_distance_min": best.distance,
+        "collision_pair": list(best.pair),
+        "collision_pairs_checked": pairs,
+        "collision_samples": int(indices.size),
+    }
+
+
+def replay_plan(plan: Plan, substeps: int = 1, collision_checks: int = 2000) -> Replay:
     """Replay a plan through the full momentum equations; see the module docstring.
 
     Args:
         plan: A loaded plan.
         substeps: Magnus steps per sample interval.
+        collision_checks: Largest number of samples whose collision clearance is
+            measured (evenly spread; 0 turns it off).
 
     Returns:
         The replay, whose ``report`` holds ``attitude_deviation_max`` [rad],
@@ -98,7 +126,9 @@ def replay_plan(plan: Plan, substeps: int = 1) -> Replay:
         [rad/s], ``end_effector_error_to_goal`` [m], ``end_effector_error_to_plan_end``
         [m], ``end_effector_error_along_path_max`` [m], ``base_position_error_max`` [m],
         ``com_drift_max`` [m], ``joint_limit_margin`` [rad] and ``joint_limit_violation``
-        [rad], ``goal_reached`` (error to goal <= tolerance).
+        [rad], ``goal_reached`` (error to goal <= tolerance), and
+        ``collision_distance_min`` [m] with its ``collision_pair`` over the pairs of
+        :class:`~hdc_pin.collision.CollisionChecker` (None without collision geometry).
     """
     if substeps < 1:
         raise ValueError("substeps must be >= 1")
@@ -142,6 +172,7 @@ def replay_plan(plan: Plan, substeps: int = 1) -> Replay:
                 q[:] = pin.integrate(model, q, v)  # moves the base only: v's arm part is zero
         record(k + 1)
 
+    clearance = _clearance_along(arm, plan, max_checks=collision_checks)
     deviation = np.linalg.norm(attitude_log, axis=1)
     margin = float(np.min(arm.limit_margin(phi)))
     error_to_goal = float(np.linalg.norm(ee[-1] - plan.goal))
@@ -164,6 +195,7 @@ def replay_plan(plan: Plan, substeps: int = 1) -> Replay:
         "joint_limit_violation": max(0.0, -margin),
         "tolerance": plan.tolerance,
         "goal_reached": error_to_goal <= plan.tolerance,
+        **clearance,
     }
     return Replay(
         time=t.copy(),

@@ -77,10 +77,23 @@ def test_a_motion_that_is_not_reactionless_is_caught(paper_problem, tmp_path):
     traj["time"] = np.linspace(0, 1.0, count).tolist()
     traj["joints"] = joints.tolist()
     traj["joint_velocities"] = np.tile([0.5, 0.0, 0.0], (count, 1)).tolist()
-    for key, width in (("base_position", 3), ("end_effector", 3), ("base_orientation_xyzw", 4)):
+    for key, width in (("base_position", 3), ("end_effector", 3)):
         traj[key] = np.zeros((count, width)).tolist()
+    traj["base_orientation_xyzw"] = np.tile([0.0, 0.0, 0.0, 1.0], (count, 1)).tolist()
     traj["segment"] = [0] * count
     report = replay_plan(parse_plan(json.loads(json.dumps(doc)), tmp_path / "plan.json")).report
     # Rough size: H_bm/H_b ~ 0.1..0.5 for this arm, times 0.5 rad of joint motion.
     assert report["attitude_deviation_max"] > 1e-2
     assert report["attitude_deviation_max_per_axis"][2] == report["attitude_deviation_max"]
+
+
+def test_collision_clearance_is_reported(paper_problem, tmp_path):
+    """Folding link 3 back onto link 1 (joints at +-150 deg) brings them within 0.1 m."""
+    _, report = paper_problem.write_plan(tmp_path / "plan.json", PAPER_P, PAPER_T)
+    assert report["collision_pairs_checked"] == 3  # base-link2, base-link3, link1-link3
+    assert report["collision_distance_min"] > 0.1
+    from hdc_pin.collision import CollisionChecker
+
+    checker = CollisionChecker(paper_problem.arm)
+    folded = checker.clearance(paper_problem.arm.configuration(np.radians([0.0, 150.0, 150.0])))
+    assert folded.pair == ("link1_0", "link3_0") and folded.distance < 0.0

@@ -1,0 +1,69 @@
+"""Composition: an example-robot-data arm mounted on a box satellite from a scenario."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from hdc_pin.cli import main
+from hdc_pin.problem import Problem
+
+from conftest import ROOT
+
+UR5_SCENARIO = ROOT / "scenarios" / "ur5_satellite.toml"
+
+
+def _variant(tmp_path, **replace):
+    text = UR5_SCENARIO.read_text()
+    for old, new in replace.items():
+        assert old in text, old
+        text = text.replace(old, new)
+    path = tmp_path / "scenario.toml"
+    path.write_text(text)
+    return path
+
+
+def test_composed_model_mass_and_mount(tmp_path):
+    problem = Problem.from_scenario(UR5_SCENARIO)
+    model = problem.arm.model
+    ur5_mass = 3.7 + 8.393 + 2.275 + 1.219 + 1.219 + 0.1879 + 4.0  # example-robot-data UR5 links
+    assert pin.computeTotalMass(model) == pytest.approx(500.0 + ur5_mass, rel=1e-3)
+    assert model.names[1] == "root_joint" and model.frames[model.getFrameId("satellite")].parentJoint == 1
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, problem.arm.configuration(np.zeros(6)))
+    np.testing.assert_allclose(data.oMf[model.getFrameId("base_link")].translation, [0, 0, 0.6], atol=1e-12)
+    assert len(problem.primitives) == 15
+
+
+def test_plan_carries_its_composed_urdf(tmp_path, capsys):
+    out = tmp_path / "plans" / "ur5.json"
+    assert main(["simulate", str(UR5_SCENARIO), "--segments", "1:0.3,-4:0.3", "--out", str(out)]) == 0
+    doc = json.loads(out.read_text())
+    assert doc["robot"]["urdf"] == "ur5.urdf" and (out.parent / "ur5.urdf").is_file()
+    capsys.readouterr()
+    assert main(["verify", str(out)]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert max(report["attitude_deviation_max_per_axis"]) <= 1e-8
+
+
+@pytest.mark.parametrize(
+    "replace, message",
+    [
+        ({'arm = "ur5"': 'arm = "ur55"'}, "unknown example-robot-data arm 'ur55'; known: "),
+        ({"mass = 500.0": "mass = 0.0"}, "robot.base.mass: must be > 0"),
+        ({"size = [1.2, 1.2, 1.2]": "size = [1.2, -1.0, 1.2]"}, "robot.base.size"),
+        ({"mass = 500.0": "mass = 500.0\ncolour = 1"}, "robot.base.colour: unknown key"),
+        ({'controlled_axes = "xyz"': 'controlled_axes = "xyz"\njoints = ["shoulder_pan_joint", "ee_fixed_joint"]'}, "not a movable joint: 'ee_fixed_joint'"),
+        ({"[robot.base]": "[robot.bus]"}, "robot.bus"),
+    ],
+)
+def test_bad_composition_exit_2(replace, message, tmp_path, capsys):
+    scenario = _variant(tmp_path, **replace)
+    out = tmp_path / "plan.json"
+    assert main(["simulate", str(scenario), "--segments", "1:0.1", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1, err
+    assert not out.exists()
