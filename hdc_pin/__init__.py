@@ -20,6 +20,7 @@ __version__ = "0.1.0"
 
 from .model import FloatingArm, load_floating_arm  # noqa: E402
 from .planfile import Plan, load_plan  # noqa: E402
+from .planner import PlannerOptions, PlanResult, plan  # noqa: E402
 from .primitives import Primitive, enumerate_primitives  # noqa: E402
 from .problem import Evaluation, Problem  # noqa: E402
 from .rollout import PathIntegrator, RolloutOptions, Segment, Trajectory  # noqa: E402
@@ -35,6 +36,8 @@ __all__ = [
     "PathIntegrator",
     "Plan",
     "PlanFileError",
+    "PlanResult",
+    "PlannerOptions",
     "Primitive",
     "Problem",
     "RolloutOptions",
@@ -46,5 +49,6 @@ __all__ = [
     "enumerate_primitives",
     "load_floating_arm",
     "load_plan",
+    "plan",
     "replay_plan",
 ]

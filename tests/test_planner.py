@@ -101,3 +101,12 @@ def test_plan_result_fields(paper_problem):
     assert result.reached and result.evaluations > 0 and result.wall_time > 0
     assert result.history and result.history[-1][1] == pytest.approx(result.error)
     assert np.all(np.asarray(result.durations) >= 0)
+
+
+def test_public_api_names():
+    import hdc_pin
+    import hdc_pin.planfile
+
+    assert callable(hdc_pin.plan) and hdc_pin.plan is plan
+    assert hdc_pin.planfile.load_plan is hdc_pin.load_plan
+    assert set(hdc_pin.__all__) <= set(dir(hdc_pin))
