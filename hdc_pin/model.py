@@ -264,8 +264,8 @@ def load_floating_arm(
         if len(joint_limits) != len(names):
             raise ScenarioError("robot.joint_limits", f"needs {len(names)} (lower, upper) pairs, got {len(joint_limits)}")
         limits = np.asarray(joint_limits, dtype=float)
-        if limits.shape != (len(names), 2) or not np.all(np.isfinite(limits)) or np.any(limits[:, 0] >= limits[:, 1]):
-            raise ScenarioError("robot.joint_limits", "each pair must be finite with lower < upper")
+        if limits.shape != (len(names), 2) or np.any(np.isnan(limits)) or np.any(limits[:, 0] >= limits[:, 1]):
+            raise ScenarioError("robot.joint_limits", "each pair must be numbers with lower < upper")
         lower, upper = limits[:, 0].copy(), limits[:, 1].copy()
     if np.any(lower >= upper):
         bad = names[int(np.argmax(lower >= upper))]

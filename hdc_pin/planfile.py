@@ -115,7 +115,8 @@ def build_plan(
             "joints": list(joints),
             "controlled_axes": controlled_axes,
             "locked_joints": dict(locked_joints),
-            "joint_limits": np.asarray(joint_limits).tolist(),
+            # null for an unbounded side (continuous joints): JSON has no infinity
+            "joint_limits": [[None if not math.isfinite(v) else v for v in pair] for pair in np.asarray(joint_limits).tolist()],
         },
         "start": {"joints": np.asarray(start).tolist()},
         "goal": {"position": np.asarray(goal).tolist(), "tolerance": tolerance},
@@ -191,6 +192,20 @@ def _array(doc: dict, key: str, shape: tuple[int | None, ...], path: Path) -> np
     return a
 
 
+def _joint_limits(doc: dict, n: int, path: Path) -> np.ndarray:
+    """``robot.joint_limits`` (n, 2) [rad]; null stands for an unbounded side."""
+    raw = _get(doc, "robot.joint_limits", list, path)
+    if len(raw) != n or not all(isinstance(p, list) and len(p) == 2 for p in raw):
+        raise PlanFileError(path, f"robot.joint_limits must hold {n} (lower, upper) pairs")
+    try:
+        limits = np.array([[(-math.inf, math.inf)[k] if v is None else float(v) for k, v in enumerate(p)] for p in raw])
+    except (TypeError, ValueError):
+        raise PlanFileError(path, "robot.joint_limits holds a value that is not a number or null") from None
+    if np.any(np.isnan(limits)) or np.any(limits[:, 0] >= limits[:, 1]):
+        raise PlanFileError(path, "robot.joint_limits needs lower < upper in every pair")
+    return limits
+
+
 def load_plan(path: str | Path) -> Plan:
     """Read and validate a plan file.
 
@@ -233,7 +248,7 @@ def parse_plan(doc: Any, path: str | Path) -> Plan:
     if not urdf_path.is_file():
         raise PlanFileError(path, f"robot.urdf {str(urdf_path)!r} not found")
     locked = _get(doc, "robot.locked_joints", dict, path) if "locked_joints" in doc["robot"] else {}
-    limits = _array(doc, "robot.joint_limits", (n, 2), path) if "joint_limits" in doc["robot"] else None
+    limits = _joint_limits(doc, n, path) if "joint_limits" in doc["robot"] else None
 
     segments = []
     for k, row in enumerate(_get(doc, "segments", list, path)):

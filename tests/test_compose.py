@@ -67,3 +67,23 @@ def test_bad_composition_exit_2(replace, message, tmp_path, capsys):
     err = capsys.readouterr().err
     assert message in err and err.count("\n") == 1, err
     assert not out.exists()
+
+
+def test_custom_urdf_with_world_root_continuous_joint_and_tool(tmp_path):
+    """scripts/custom_urdf.py: its own arm, mounted via [robot.base], plans to a 10 cm offset."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("custom_urdf", ROOT / "scripts" / "custom_urdf.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    assert script.main(tmp_path) == 0
+    doc = json.loads((tmp_path / "plan.json").read_text())
+    assert doc["result"]["status"] == "reached"
+    assert doc["robot"]["joint_limits"][5] == [None, None]  # the continuous joint
+    assert (tmp_path / "plan.urdf").is_file()
+    from hdc_pin.planfile import load_plan
+    from hdc_pin.verify import replay_plan
+
+    report = replay_plan(load_plan(tmp_path / "plan.json")).report
+    assert max(report["attitude_deviation_max_per_axis"]) <= 1e-8
+    assert report["end_effector_error_to_goal"] <= 1e-3
