@@ -36,3 +36,37 @@ def ur5_arm(ur5_urdf) -> FloatingArm:
 @pytest.fixture(scope="session")
 def ur5_start() -> np.ndarray:
     return np.array(UR5_START)
+
+
+PLANAR_SEGMENTS = "1:1.2,-2:0.9,3:1.5,-1:0.6,2:1.0"
+
+
+def simulate_plan(scenario: Path, segments: str, out: Path) -> Path:
+    """``hdc-pin simulate`` a sequence into ``out`` (asserting success)."""
+    from hdc_pin.cli import main
+
+    assert main(["simulate", str(scenario), "--segments", segments, "--out", str(out)]) == 0
+    return out
+
+
+@pytest.fixture(scope="session")
+def planar_plan(tmp_path_factory) -> Path:
+    """A simulated plan of the paper's planar arm (five segments)."""
+    return simulate_plan(PAPER_SCENARIO, PLANAR_SEGMENTS, tmp_path_factory.mktemp("planar") / "plan.json")
+
+
+@pytest.fixture(scope="session")
+def ur5_plan(tmp_path_factory) -> Path:
+    """A simulated plan of the UR5 on a satellite (two segments, meshes included)."""
+    return simulate_plan(ROOT / "scenarios" / "ur5_satellite.toml", "1:0.3,-4:0.3", tmp_path_factory.mktemp("ur5") / "plan.json")
+
+
+def scenario_variant(tmp_path: Path, source: Path, **replace: str) -> Path:
+    """A copy of a scenario in ``tmp_path``: model paths made absolute, text replaced (old=new)."""
+    text = source.read_text().replace('"../models/', f'"{ROOT / "models"}/')
+    for old, new in replace.items():
+        assert old in text, old
+        text = text.replace(old, new)
+    path = tmp_path / "scenario.toml"
+    path.write_text(text)
+    return path

@@ -9,21 +9,14 @@ import pytest
 
 from hdc_pin.cli import main
 
-from conftest import PAPER_SCENARIO, PLANAR_URDF
+from conftest import PAPER_SCENARIO, PLANAR_URDF, scenario_variant
 
 SEGMENTS = "1:1.2,-2:0.9,3:1.5,0:2"
 
 
-def _scenario(tmp_path: Path, text: str | None = None, **replace: str) -> Path:
+def _scenario(tmp_path: Path, **replace: str) -> Path:
     """A copy of the paper scenario with absolute paths, lines replaced by key."""
-    text = text if text is not None else PAPER_SCENARIO.read_text()
-    text = text.replace('"../models/planar3_satellite.urdf"', f'"{PLANAR_URDF}"')
-    for old, new in replace.items():
-        assert old in text, old
-        text = text.replace(old, new)
-    path = tmp_path / "scenario.toml"
-    path.write_text(text)
-    return path
+    return scenario_variant(tmp_path, PAPER_SCENARIO, **replace)
 
 
 def test_simulate_then_verify(tmp_path, capsys):

@@ -11,19 +11,13 @@ import pytest
 from hdc_pin.cli import main
 from hdc_pin.problem import Problem
 
-from conftest import ROOT
+from conftest import ROOT, scenario_variant
 
 UR5_SCENARIO = ROOT / "scenarios" / "ur5_satellite.toml"
 
 
 def _variant(tmp_path, **replace):
-    text = UR5_SCENARIO.read_text()
-    for old, new in replace.items():
-        assert old in text, old
-        text = text.replace(old, new)
-    path = tmp_path / "scenario.toml"
-    path.write_text(text)
-    return path
+    return scenario_variant(tmp_path, UR5_SCENARIO, **replace)
 
 
 def test_composed_model_mass_and_mount(tmp_path):

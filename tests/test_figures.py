@@ -29,8 +29,6 @@ from hdc_pin.verify import arm_of_plan
 
 ROOT = Path(__file__).resolve().parent.parent
 PAPER_SCENARIO = ROOT / "scenarios" / "paper_planar3.toml"
-PLANAR_SEGMENTS = "1:1.2,-2:0.9,3:1.5,-1:0.6,2:1.0"
-UR5_SEGMENTS = "1:0.3,-4:0.3"
 
 #: Smallest figure width [px]: readable labels at the default 150 dpi need at least this.
 MIN_WIDTH = 800
@@ -38,34 +36,6 @@ MIN_WIDTH = 800
 MIN_INKED_FRACTION = 0.02
 
 
-def _simulate(scenario: Path, segments: str, out: Path) -> Path:
-    assert main(["simulate", str(scenario), "--segments", segments, "--out", str(out)]) == 0
-    return out
-
-
-@pytest.fixture(scope="module")
-def planar_plan(tmp_path_factory) -> Path:
-    return _simulate(PAPER_SCENARIO, PLANAR_SEGMENTS, tmp_path_factory.mktemp("planar") / "plan.json")
-
-
-@pytest.fixture(scope="module")
-def ur5_plan(tmp_path_factory, ur5_urdf) -> Path:
-    folder = tmp_path_factory.mktemp("ur5_plan")
-    scenario = folder / "ur5.toml"
-    scenario.write_text(
-        f"""[robot]
-urdf = "{ur5_urdf.as_posix()}"
-end_effector = "tool0"
-controlled_axes = "xyz"
-
-[start]
-joints = [0.3, -1.0, 1.2, -0.5, 0.8, 0.3]
-
-[goal]
-offset = [0.05, 0, 0]
-"""
-    )
-    return _simulate(scenario, UR5_SEGMENTS, folder / "plan.json")
 
 
 def _png_size(path: Path) -> tuple[int, int]:

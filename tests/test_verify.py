@@ -11,7 +11,7 @@ from hdc_pin.planfile import load_plan, parse_plan
 from hdc_pin.problem import Problem
 from hdc_pin.verify import replay_plan
 
-from conftest import PAPER_SCENARIO
+from conftest import PAPER_SCENARIO, scenario_variant
 
 PAPER_P = [1, -2, 3, -1, 2, 0]
 PAPER_T = [1.2, 0.9, 1.5, 0.6, 1.0, 3.0]
@@ -36,12 +36,7 @@ def test_reactionless_plan_measures_below_1e_8(paper_problem, tmp_path):
 
 
 def test_smooth_time_scaling_stays_reactionless(tmp_path):
-    scenario = tmp_path / "smooth.toml"
-    scenario.write_text(
-        PAPER_SCENARIO.read_text().replace('rate_mode = "unit"', 'rate_mode = "unit"\ntime_scaling = "smooth"').replace(
-            "../models/", str(PAPER_SCENARIO.parent.parent / "models") + "/"
-        )
-    )
+    scenario = scenario_variant(tmp_path, PAPER_SCENARIO, **{'rate_mode = "unit"': 'rate_mode = "unit"\ntime_scaling = "smooth"'})
     problem = Problem.from_scenario(scenario)
     _, report = problem.write_plan(tmp_path / "plan.json", PAPER_P, PAPER_T)
     assert report["attitude_deviation_max"] <= 1e-8
