@@ -98,10 +98,12 @@ def run_nomad(problem: Problem, seed: int, budget: int) -> RunOutcome:
     """NOMAD 4 with integer-encoded primitives on the same blackbox.
 
     Variables ``[P (h integers in -z..z, or 0..z), T (h reals in [0, max_duration])]``;
-    outputs ``OBJ`` = error [m], ``PB`` = joint-limit constraint (as the
-    planner's), ``PB`` = ``error - tolerance`` so that ``STOP_IF_FEASIBLE``
-    stops NOMAD at the first point within tolerance. The answer read back is
-    ``x_best_feas`` (``x_single_best`` can be infeasible).
+    outputs ``OBJ`` = error [m] and ``PB`` = the planner's joint-limit
+    constraint. NOMAD 4 has no objective target, so it runs its whole budget;
+    the evaluations to tolerance are counted at the first evaluation that is
+    feasible and within tolerance (the same rule as for every method). Its
+    best point is ``x_best_feas`` (``x_single_best`` can be infeasible); the
+    tracker's best feasible error is the same figure.
     """
     import PyNomad
 
@@ -114,12 +116,12 @@ def run_nomad(problem: Problem, seed: int, budget: int) -> RunOutcome:
         x = [point.get_coord(i) for i in range(2 * h)]
         primitives = [int(round(v)) for v in x[:h]]
         if any(p not in codes for p in primitives):  # a gap in the integer range
-            point.setBBO(b"1e20 1e20 1e20")
+            point.setBBO(b"1e20 1e20")
             return 1
         e, _ = tracker.evaluate(primitives, x[h:])
         g_limit = 0.005 - e.margin if e.singular is None else 1e20
         f = e.error if math.isfinite(e.error) else 1e20
-        point.setBBO(f"{f:.17g} {g_limit:.17g} {f - problem.tolerance:.17g}".encode())
+        point.setBBO(f"{f:.17g} {g_limit:.17g}".encode())
         return 1
 
     x0 = [float(p) for p in problem.initial_primitives] + [float(t) for t in problem.initial_durations]
@@ -128,10 +130,9 @@ def run_nomad(problem: Problem, seed: int, budget: int) -> RunOutcome:
     params = [
         f"DIMENSION {2 * h}",
         "BB_INPUT_TYPE (" + " ".join(["I"] * h + ["R"] * h) + ")",
-        "BB_OUTPUT_TYPE OBJ PB PB",
+        "BB_OUTPUT_TYPE OBJ PB",
         f"MAX_BB_EVAL {budget}",
         f"SEED {seed}",
-        "STOP_IF_FEASIBLE true",
         "DISPLAY_DEGREE 0",
     ]
     PyNomad.optimize(blackbox, x0, lower, upper, params)
