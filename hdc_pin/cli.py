@@ -122,7 +122,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     )
     status = doc["result"]["status"]
     if show:
-        active = [(p, t) for p, t in zip(result.primitives, result.durations) if p != 0]
+        active = [(p, t) for p, t in zip(result.primitives, result.durations) if p != 0 and t > 0]
         print(
             f"{status}: end-effector error {doc['result']['position_error']:.3g} m "
             f"(tolerance {problem.tolerance:g} m), attitude deviation (replay) "
