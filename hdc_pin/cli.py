@@ -220,7 +220,9 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         raise ScenarioError("--methods", f"unknown method {unknown[0] if unknown else ''!r}; known: {', '.join(bench.PLANNER_METHODS)}")
     for name in ("seeds", "targets", "budget", "baseline_targets", "baseline_budget"):
         _positive(f"--{name.replace('_', '-')}", getattr(args, name), 1)
-    progress = None if args.json else (lambda row: print(f"  done: {row['case']} / {row['method']}", file=sys.stderr, flush=True))
+    def progress(row: dict) -> None:  # each row as soon as it is done: long runs keep what they have
+        print(f"  done: {json.dumps(row)}", file=sys.stderr, flush=True)
+
     rows = bench.bench_planner(
         args.scenario,
         seeds=args.seeds,
