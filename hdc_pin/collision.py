@@ -64,11 +64,23 @@ class CollisionChecker:
         objects = self.geometry.geometryObjects
         return [(objects[p.first].name, objects[p.second].name) for p in self.geometry.collisionPairs]
 
-    def clearance(self, q: np.ndarray) -> Clearance | None:
-        """Smallest distance over the checked pairs at ``q`` (None if there are no pairs)."""
+    def clearance(self, q: np.ndarray, body_joint: int | None = None) -> Clearance | None:
+        """Smallest distance over the checked pairs at ``q`` (None if there are none).
+
+        Args:
+            q: Configuration.
+            body_joint: Only the pairs with a geometry on this joint's body
+                (1: the satellite bus), or None for all pairs.
+        """
         if not self.geometry.collisionPairs:
             return None
         pin.computeDistances(self.arm.model, self._model_data, self.geometry, self.data, q)
-        distances = [r.min_distance for r in self.data.distanceResults]
-        k = int(np.argmin(distances))
-        return Clearance(float(distances[k]), self.pair_names[k])
+        objects = self.geometry.geometryObjects
+        best = None
+        for pair, result in zip(self.geometry.collisionPairs, self.data.distanceResults):
+            a, b = objects[pair.first], objects[pair.second]
+            if body_joint is not None and body_joint not in (a.parentJoint, b.parentJoint):
+                continue
+            if best is None or result.min_distance < best.distance:
+                best = Clearance(float(result.min_distance), (a.name, b.name))
+        return best

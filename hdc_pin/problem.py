@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .collision import CollisionChecker
 from .compose import example_robot_urdf, mount_arm_on_box
 from .exceptions import ModelError, ScenarioError
 from .model import FloatingArm, load_floating_arm
@@ -125,6 +126,14 @@ class Problem:
             time_scaling=settings.time_scaling,
         )
         check_free_axes_stay_still(arm)
+        if scenario.base is not None:  # a mount inside the bus shows at the start
+            bus = CollisionChecker(arm).clearance(arm.configuration(start), body_joint=1)
+            if bus is not None and bus.distance < 0.0:
+                raise ScenarioError(
+                    "robot.base.mount_xyz",
+                    f"the arm is inside the satellite bus at the start ({bus.pair[0]} and {bus.pair[1]} "
+                    f"overlap by {-bus.distance:.3f} m)",
+                )
         self.start = start
         self.integrator = PathIntegrator(arm, start, options)
         if scenario.goal_position is not None:

@@ -52,6 +52,7 @@ def test_plan_carries_its_composed_urdf(tmp_path, capsys):
         ({"mass = 500.0": "mass = 500.0\ncolour = 1"}, "robot.base.colour: unknown key"),
         ({'controlled_axes = "xyz"': 'controlled_axes = "xyz"\njoints = ["shoulder_pan_joint", "ee_fixed_joint"]'}, "not a movable joint: 'ee_fixed_joint'"),
         ({"[robot.base]": "[robot.bus]"}, "robot.bus"),
+        ({"mount_xyz = [0.0, 0.0, 0.6]": "mount_xyz = [0.0, 0.0, 0.1]"}, "robot.base.mount_xyz: the arm is inside the satellite bus"),
     ],
 )
 def test_bad_composition_exit_2(replace, message, tmp_path, capsys):
