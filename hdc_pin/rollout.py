@@ -422,7 +422,6 @@ class PathIntegrator:
             SingularPrimitive: A primitive becomes singular along the path.
         """
         self._check(segments)
-        opts = self.options
         n = self.arm.n
         phi = self.start.copy()
         t0 = 0.0

@@ -12,7 +12,6 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from hdc_pin.cli import main
 from hdc_pin.exceptions import PlanFileError, SingularPrimitive
 from hdc_pin.figures import (
     FIGURE_NAMES,

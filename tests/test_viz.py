@@ -22,7 +22,6 @@ import pytest
 import umsgpack
 from PIL import Image
 
-from hdc_pin.cli import main
 from hdc_pin.exceptions import ModelError, PlanFileError
 from hdc_pin.figures import OutputError, primitive_color
 from hdc_pin.planfile import load_plan
