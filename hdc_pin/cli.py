@@ -64,6 +64,11 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--substeps", type=int, default=1, help="Magnus steps per sample interval (default 1)")
     p.add_argument("--max-attitude-deviation", type=float, help="exit 1 if the attitude deviation exceeds this [rad]")
     p.add_argument("--max-position-error", type=float, help="exit 1 if the end effector misses the goal by more [m]")
+    p.add_argument(
+        "--min-clearance",
+        type=float,
+        help="exit 1 if two checked collision bodies come closer than this [m] (at most the 0.05 m resolution)",
+    )
 
     p = sub.add_parser("replay", help="meshcat replay: live in the browser, or a self-contained HTML file")
     p.add_argument("plan", type=Path)
@@ -197,11 +202,18 @@ def _cmd_verify(args: argparse.Namespace) -> int:
 
     if args.substeps < 1:
         raise ScenarioError("--substeps", f"must be >= 1, got {args.substeps}")
+    from .verify import COLLISION_RESOLUTION
+
+    if args.min_clearance is not None and not (math.isfinite(args.min_clearance) and args.min_clearance <= COLLISION_RESOLUTION):
+        raise ScenarioError("--min-clearance", f"must be finite and <= {COLLISION_RESOLUTION} m, got {args.min_clearance}")
     plan = load_plan(args.plan)
     report = replay_plan(plan, substeps=args.substeps).report
     print(json.dumps(report, indent=2))
-    failed = (args.max_attitude_deviation is not None and report["attitude_deviation_max"] > args.max_attitude_deviation) or (
-        args.max_position_error is not None and report["end_effector_error_to_goal"] > args.max_position_error
+    closest = report["collision_distance_min"]
+    failed = (
+        (args.max_attitude_deviation is not None and report["attitude_deviation_max"] > args.max_attitude_deviation)
+        or (args.max_position_error is not None and report["end_effector_error_to_goal"] > args.max_position_error)
+        or (args.min_clearance is not None and closest is not None and closest < args.min_clearance)
     )
     return 1 if failed else 0
 

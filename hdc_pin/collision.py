@@ -1,14 +1,28 @@
 """Distances between the collision bodies of the satellite and the arm (coal, via Pinocchio).
 
-Pairs checked: every pair of collision geometries of the URDF except those
-on the same body and those on *adjacent* bodies, i.e. a body and its parent
-in the kinematic tree (the bus and the arm's first link, each link and the
-previous one). Fixed links are merged into their moving body by Pinocchio,
-so a fixed tool or flange counts as part of its link.
+Pairs checked: every pair of collision geometries of the URDF except
+
+- those on the same body, and those on *adjacent* bodies, i.e. a body and
+  its parent in the kinematic tree (the bus and the arm's first link, each
+  link and the previous one). Fixed links are merged into their moving body
+  by Pinocchio, so a fixed tool or flange counts as part of its link;
+- those that cannot move relative to each other: no planned joint lies
+  between them (gripper fingers locked on the hand, two bodies on the bus).
+  Their distance is the same all along the path.
+
+Two queries, both on coal's geometry (meshes as OBBRSS bounding-volume trees):
+
+- :meth:`CollisionChecker.collides`: is any checked pair closer than a
+  margin? A boolean query with coal's ``security_margin``; fast for small
+  margins (tens of microseconds), the planner's constraint.
+- :meth:`CollisionChecker.clearance`: the exact smallest distance, computed
+  only for the pairs closer than ``below`` (screened by the boolean query
+  first, because a mesh-mesh distance costs milliseconds).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,8 +45,17 @@ class Clearance:
     pair: tuple[str, str]
 
 
+def _ancestors(model: pin.Model, joint: int) -> set[int]:
+    """Joint ``joint`` and every joint above it, up to the universe (0, excluded)."""
+    out = set()
+    while joint > 0:
+        out.add(joint)
+        joint = model.parents[joint]
+    return out
+
+
 class CollisionChecker:
-    """Minimum distance between non-adjacent collision bodies.
+    """Collision queries between the checked pairs (see the module docstring).
 
     Args:
         arm: The floating arm; its URDF's ``<collision>`` elements are used.
@@ -48,15 +71,19 @@ class CollisionChecker:
             )
         except (ValueError, RuntimeError) as e:
             raise ModelError(str(arm.urdf_path), f"cannot load the collision geometry ({str(e).splitlines()[0]})") from e
+        planned = {model.getJointId(name) for name in arm.joint_names}
         objects = self.geometry.geometryObjects
         for i in range(len(objects)):
             for j in range(i + 1, len(objects)):
                 a, b = objects[i].parentJoint, objects[j].parentJoint
                 if a == b or model.parents[a] == b or model.parents[b] == a:
                     continue
+                if not (_ancestors(model, a) ^ _ancestors(model, b)) & planned:
+                    continue  # rigidly attached to each other
                 self.geometry.addCollisionPair(pin.CollisionPair(i, j))
         self.data = pin.GeometryData(self.geometry)
         self._model_data = model.createData()
+        self._margin = None
 
     @property
     def pair_names(self) -> list[tuple[str, str]]:
@@ -64,23 +91,52 @@ class CollisionChecker:
         objects = self.geometry.geometryObjects
         return [(objects[p.first].name, objects[p.second].name) for p in self.geometry.collisionPairs]
 
-    def clearance(self, q: np.ndarray, body_joint: int | None = None) -> Clearance | None:
-        """Smallest distance over the checked pairs at ``q`` (None if there are none).
+    def _set_margin(self, margin: float) -> None:
+        if margin != self._margin:
+            for request in self.data.collisionRequests:
+                request.security_margin = margin
+            self._margin = margin
+
+    def collides(self, q: np.ndarray, margin: float = 0.0) -> bool:
+        """True if some checked pair is closer than ``margin`` [m, >= 0] at configuration ``q``."""
+        if not self.geometry.collisionPairs:
+            return False
+        self._set_margin(max(margin, 0.0))
+        return bool(pin.computeCollisions(self.arm.model, self._model_data, self.geometry, self.data, q, True))
+
+    def clearance(self, q: np.ndarray, body_joint: int | None = None, below: float = math.inf) -> Clearance | None:
+        """Smallest distance over the checked pairs at ``q``, among those closer than ``below``.
 
         Args:
             q: Configuration.
             body_joint: Only the pairs with a geometry on this joint's body
                 (1: the satellite bus), or None for all pairs.
+            below: Only pairs closer than this [m] count (screened with the
+                boolean query); ``inf`` computes every distance.
+
+        Returns:
+            The closest pair, or None if no pair counts.
         """
         if not self.geometry.collisionPairs:
             return None
-        pin.computeDistances(self.arm.model, self._model_data, self.geometry, self.data, q)
-        objects = self.geometry.geometryObjects
+        model, data, geometry, gdata = self.arm.model, self._model_data, self.geometry, self.data
+        if math.isinf(below):
+            pin.computeDistances(model, data, geometry, gdata, q)
+            candidates = range(len(geometry.collisionPairs))
+        else:
+            self._set_margin(max(below, 0.0))  # coal takes no negative margin on meshes
+            pin.computeCollisions(model, data, geometry, gdata, q, False)
+            candidates = [k for k, r in enumerate(gdata.collisionResults) if r.isCollision()]
+        objects = geometry.geometryObjects
         best = None
-        for pair, result in zip(self.geometry.collisionPairs, self.data.distanceResults):
+        for k in candidates:
+            pair = geometry.collisionPairs[k]
             a, b = objects[pair.first], objects[pair.second]
             if body_joint is not None and body_joint not in (a.parentJoint, b.parentJoint):
                 continue
-            if best is None or result.min_distance < best.distance:
-                best = Clearance(float(result.min_distance), (a.name, b.name))
+            distance = float(
+                gdata.distanceResults[k].min_distance if math.isinf(below) else pin.computeDistance(geometry, gdata, k).min_distance
+            )
+            if best is None or distance < best.distance:
+                best = Clearance(distance, (a.name, b.name))
         return best

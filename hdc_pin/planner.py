@@ -5,7 +5,12 @@ and ``T`` (h durations in ``[0, max_duration]``). Objective: the end-effector
 distance to the goal [m]. Constraint: the joint limits along the whole path,
 ``g = limit_margin - margin(P, T) <= 0`` with ``margin`` the smallest distance
 to a limit over every RK4 node [rad] (a small required margin keeps the dense
-plan, sampled between the nodes, inside the limits too).
+plan, sampled between the nodes, inside the limits too). Second constraint:
+no collision along the path (:meth:`~hdc_pin.problem.Problem.first_collision`,
+coal at every dense sample, ``planner.collision_margin`` apart); a colliding
+path is rejected outright (extreme barrier). It is checked only for points
+that would improve the best feasible one, so it costs a few dense passes per
+plan, not one per evaluation.
 
 MADS (:mod:`hdc_pin.mads`) supplies the globalisation: OrthoMADS polls of
 ``T``, a categorical poll over neighbouring sequences, the extended poll and
@@ -36,6 +41,7 @@ and so does every curve scan (it costs about as much as one rollout).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import sys
 import time
@@ -139,6 +145,7 @@ class _Planner:
     rollouts: int = 0
     scans: int = 0
     polish_rollouts: int = 0
+    collision_checks: int = 0
     polished: set = field(default_factory=set)
     extended: set = field(default_factory=set)
     best_error: float = math.inf
@@ -180,6 +187,13 @@ class _Planner:
         self._spend()
         found = self.problem.evaluate(key[0], key[1])
         self.rollouts += 1
+        if self.feasible(found) and found.error < self.best_error:
+            # Collisions are checked lazily, on the points that would improve the best one:
+            # a dense pass costs tens of rollouts, and no other point can become the answer.
+            self.collision_checks += 1
+            hit = self.problem.first_collision(key[0], key[1])
+            if hit is not None:
+                found = dataclasses.replace(found, collision=hit)
         self.memo[key] = found
         if self.feasible(found) and found.error < self.best_error:
             self.best_error = found.error
@@ -189,8 +203,10 @@ class _Planner:
         return found
 
     def constraint(self, e: Evaluation) -> float:
-        """``g = limit_margin - margin`` [rad]; feasible when <= 0 (inf if singular)."""
-        return math.inf if e.singular is not None else self.options.limit_margin - e.margin
+        """``g = limit_margin - margin`` [rad]; feasible when <= 0 (inf if singular or colliding)."""
+        if e.singular is not None or e.collision is not None:
+            return math.inf
+        return self.options.limit_margin - e.margin
 
     def feasible(self, e: Evaluation) -> bool:
         return self.constraint(e) <= 0.0
@@ -533,6 +549,7 @@ def _result(planner: _Planner, mads: MadsResult | None, c: tuple, x: np.ndarray,
             "rollouts": planner.rollouts,
             "scans": planner.scans,
             "polish_rollouts": planner.polish_rollouts,
+            "collision_checks": planner.collision_checks,
             "mads_evaluations": 0 if mads is None else mads.evaluations,
             "mads_iterations": 0 if mads is None else mads.iterations,
             **({} if mads is None else {f"mads_{k}": v for k, v in mads.counts.items()}),

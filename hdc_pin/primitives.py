@@ -175,7 +175,19 @@ def make_rate_function(
     def singular(x: Sequence[float]) -> SingularPrimitive:
         return SingularPrimitive(number, np.asarray(x))
 
-    if m == 1 and not any(c for _, c in slots):
+    has_continuous = any(c for _, c in slots)
+    cos, sin = math.cos, math.sin
+
+    def put_continuous(values: Sequence[float]) -> None:
+        """Write joint values into ``q_work``; a continuous joint takes (cos, sin)."""
+        for (iq, cont), value in zip(slots, values):
+            if cont:
+                q_work[iq] = cos(value)
+                q_work[iq + 1] = sin(value)
+            else:
+                q_work[iq] = value
+
+    if m == 1:
         (r0,) = rows
         c0, c1 = cols
         (i0, _), (i1, _) = slots
@@ -184,8 +196,11 @@ def make_rate_function(
         def rate(y: Sequence[float], k: Sequence[float], c: float) -> tuple[float, ...]:
             x0 = y[0] + c * k[0]
             x1 = y[1] + c * k[1]
-            q_work[i0] = x0
-            q_work[i1] = x1
+            if has_continuous:
+                put_continuous((x0, x1))
+            else:
+                q_work[i0] = x0
+                q_work[i1] = x1
             A = centroidal_map(model, data, q_work)
             n0 = A.item(r0, c1)
             n1 = -A.item(r0, c0)
@@ -197,7 +212,7 @@ def make_rate_function(
 
         return rate
 
-    if m == 3 and not any(c for _, c in slots):  # rows are the three angular rows 3, 4, 5
+    if m == 3:  # rows are the three angular rows 3, 4, 5
         k0, k1, k2, k3 = cols
         (i0, _), (i1, _), (i2, _), (i3, _) = slots
         w0, w1, w2, w3 = w
@@ -207,10 +222,13 @@ def make_rate_function(
             x1 = y[1] + c * k[1]
             x2 = y[2] + c * k[2]
             x3 = y[3] + c * k[3]
-            q_work[i0] = x0
-            q_work[i1] = x1
-            q_work[i2] = x2
-            q_work[i3] = x3
+            if has_continuous:
+                put_continuous((x0, x1, x2, x3))
+            else:
+                q_work[i0] = x0
+                q_work[i1] = x1
+                q_work[i2] = x2
+                q_work[i3] = x3
             ra, rb, rc = centroidal_map(model, data, q_work)[3:6].tolist()
             a0, a1, a2, a3 = ra[k0], ra[k1], ra[k2], ra[k3]
             b0, b1, b2, b3 = rb[k0], rb[k1], rb[k2], rb[k3]
@@ -233,18 +251,13 @@ def make_rate_function(
 
         return rate
 
-    # General path: any m_b, continuous joints.
+    # General path: m_b = 2 (two held axes).
     row_list = list(rows)
     w_array = np.asarray(w)
 
     def rate(y: Sequence[float], k: Sequence[float], c: float) -> tuple[float, ...]:
         x = [a + c * b for a, b in zip(y, k)]
-        for (iq, cont), value in zip(slots, x):
-            if cont:
-                q_work[iq] = math.cos(value)
-                q_work[iq + 1] = math.sin(value)
-            else:
-                q_work[iq] = value
+        put_continuous(x)
         A = centroidal_map(model, data, q_work)
         n = null_direction(A[np.ix_(row_list, cols)])
         norm2 = float(n @ n)

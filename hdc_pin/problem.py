@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .collision import CollisionChecker
+from .collision import Clearance, CollisionChecker
 from .compose import example_robot_urdf, mount_arm_on_box
 from .exceptions import ModelError, ScenarioError
 from .model import FloatingArm, load_floating_arm
@@ -43,6 +43,9 @@ class Evaluation:
         end_effector: (3,) final end-effector position, world frame [m].
         joints: (n,) final joint values [rad].
         singular: The primitive that became singular on the way, else None.
+        collision: ``(time [s], closest pair)`` where the path first comes
+            closer than the collision margin, if it was checked
+            (:meth:`Problem.first_collision`) and found; else None.
     """
 
     error: float
@@ -51,11 +54,12 @@ class Evaluation:
     end_effector: np.ndarray
     joints: np.ndarray
     singular: int | None
+    collision: tuple[float, Clearance] | None = None
 
     @property
     def feasible(self) -> bool:
-        """Within joint limits all along and no singular primitive."""
-        return self.violation == 0.0 and self.singular is None
+        """Within joint limits all along, no singular primitive, no collision found."""
+        return self.violation == 0.0 and self.singular is None and self.collision is None
 
 
 def parse_segments(text: str) -> list[Segment]:
@@ -105,7 +109,7 @@ class Problem:
         settings = scenario.planner
         n = arm.n
         start = np.zeros(n) if scenario.start is None else np.asarray(scenario.start, dtype=float)
-        key = "start.joints_deg"
+        key = scenario.start_key
         if start.shape != (n,):
             raise ScenarioError(key, f"has {start.size} values, the arm has {n} joints ({', '.join(arm.joint_names)})")
         margin = arm.limit_margin(start)
@@ -113,8 +117,9 @@ class Problem:
             j = int(np.argmin(margin))
             raise ScenarioError(
                 key,
-                f"joint {arm.joint_names[j]!r} starts at {math.degrees(start[j]):.3f} deg, outside its limits "
-                f"[{math.degrees(arm.lower[j]):.3f}, {math.degrees(arm.upper[j]):.3f}] deg",
+                f"joint {arm.joint_names[j]!r} starts at {start[j]:.4f} rad ({math.degrees(start[j]):.3f} deg), outside its "
+                f"limits [{arm.lower[j]:.4f}, {arm.upper[j]:.4f}] rad ([{math.degrees(arm.lower[j]):.3f}, "
+                f"{math.degrees(arm.upper[j]):.3f}] deg)",
             )
         if settings.rate_mode == "paper" and (settings.xi is None or len(settings.xi) != arm.m_b + 1):
             raise ScenarioError("planner.xi", f"paper rate mode needs xi with {arm.m_b + 1} entries")
@@ -126,13 +131,23 @@ class Problem:
             time_scaling=settings.time_scaling,
         )
         check_free_axes_stay_still(arm)
-        if scenario.base is not None:  # a mount inside the bus shows at the start
-            bus = CollisionChecker(arm).clearance(arm.configuration(start), body_joint=1)
-            if bus is not None and bus.distance < 0.0:
+        checker = CollisionChecker(arm)
+        self.collision = checker if checker.pair_names else None
+        if self.collision is not None:
+            q_start = arm.configuration(start)
+            if scenario.base is not None:  # a mount inside the bus shows at the start
+                bus = checker.clearance(q_start, body_joint=1, below=0.0)
+                if bus is not None:
+                    raise ScenarioError(
+                        "robot.base.mount_xyz",
+                        f"the arm is inside the satellite bus at the start ({bus.pair[0]} and {bus.pair[1]} "
+                        f"overlap by {-bus.distance:.3f} m)",
+                    )
+            hit = checker.clearance(q_start, below=0.0)
+            if hit is not None:
                 raise ScenarioError(
-                    "robot.base.mount_xyz",
-                    f"the arm is inside the satellite bus at the start ({bus.pair[0]} and {bus.pair[1]} "
-                    f"overlap by {-bus.distance:.3f} m)",
+                    scenario.start_key,
+                    f"the robot collides with itself at the start ({hit.pair[0]} and {hit.pair[1]} overlap by {-hit.distance:.3f} m)",
                 )
         self.start = start
         self.integrator = PathIntegrator(arm, start, options)
@@ -211,6 +226,27 @@ class Problem:
             joints=end.joints,
             singular=end.singular,
         )
+
+    def first_collision(self, primitives: Sequence[int], durations: Sequence[float]) -> tuple[float, Clearance] | None:
+        """The first dense sample of ``(P, T)`` where two checked bodies are too close, or None.
+
+        Checks every sample of :meth:`trajectory` (at most ``sample_spacing``
+        of joint motion apart) with :meth:`CollisionChecker.collides` at the
+        scenario's ``planner.collision_margin``. Returns ``(time [s], closest
+        pair)`` there; None when the path is clear, or when the model has no
+        collision pairs or ``planner.avoid_collisions`` is false.
+        """
+        settings = self.scenario.planner
+        if self.collision is None or not settings.avoid_collisions:
+            return None
+        path = self.trajectory(primitives, durations)
+        q = self.arm.q_reference.copy()
+        margin = settings.collision_margin
+        for k in range(path.time.size):
+            self.arm.configuration(path.joints[k], out=q)
+            if self.collision.collides(q, margin):
+                return float(path.time[k]), self.collision.clearance(q, below=margin)
+        return None
 
     def trajectory(self, primitives: Sequence[int], durations: Sequence[float]) -> Trajectory:
         """Dense samples of ``(P, T)`` for the plan file."""

@@ -40,6 +40,8 @@ _KEYS = {
         "step",
         "step_tolerance",
         "time_scaling",
+        "avoid_collisions",
+        "collision_margin",
     },
 }
 DIRECTIONS = ("both", "positive")
@@ -63,6 +65,9 @@ class PlannerSettings:
         step: Largest RK4 step [rad of joint motion].
         step_tolerance: Local error bound of one RK4 step [rad].
         time_scaling: ``"constant"`` or ``"smooth"`` (rest to rest per segment).
+        avoid_collisions: Refuse paths on which a checked pair of collision
+            bodies comes closer than ``collision_margin`` (models with collision geometry).
+        collision_margin: Smallest allowed distance between checked bodies [m].
     """
 
     segments: int = 10
@@ -78,6 +83,8 @@ class PlannerSettings:
     step: float = 0.1
     step_tolerance: float = 1e-9
     time_scaling: str = "constant"
+    avoid_collisions: bool = True
+    collision_margin: float = 0.005
 
 
 @dataclass(frozen=True)
@@ -147,6 +154,7 @@ class Scenario:
         goal_offset: Goal relative to the start end effector [m], or None.
         tolerance: Goal tolerance [m].
         planner: The planner settings.
+        start_key: The key the start came from (``start.joints`` or ``start.joints_deg``), for messages.
     """
 
     path: Path
@@ -162,6 +170,7 @@ class Scenario:
     goal_offset: tuple[float, float, float] | None
     tolerance: float
     planner: PlannerSettings
+    start_key: str = "start.joints"
 
     def with_target(self, target: tuple[float, float, float]) -> Scenario:
         """The same scenario with ``goal.position`` replaced (and any offset dropped)."""
@@ -309,6 +318,7 @@ def _parse(path: Path, doc: dict) -> Scenario:
         joints=joints,
         joint_limits=limits,
         start=start_joints,
+        start_key="start.joints_deg" if "joints_deg" in start else "start.joints",
         goal_position=position,
         goal_offset=offset,
         tolerance=tolerance,
@@ -356,4 +366,10 @@ def _parse_planner(table: dict) -> PlannerSettings:
         values["step_tolerance"] = check_number("planner.step_tolerance", table["step_tolerance"], positive=True)
     if "time_scaling" in table:
         values["time_scaling"] = _check_string("planner.time_scaling", table["time_scaling"])
+    if "avoid_collisions" in table:
+        if not isinstance(table["avoid_collisions"], bool):
+            raise ScenarioError("planner.avoid_collisions", f"must be true or false, got {table['avoid_collisions']!r}")
+        values["avoid_collisions"] = table["avoid_collisions"]
+    if "collision_margin" in table:
+        values["collision_margin"] = check_number("planner.collision_margin", table["collision_margin"], nonnegative=True)
     return replace(p, **values)

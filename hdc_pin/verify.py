@@ -87,38 +87,57 @@ def _hermite(p0: np.ndarray, p1: np.ndarray, v0: np.ndarray, v1: np.ndarray, dt:
     return value, rate
 
 
-def _clearance_along(arm: FloatingArm, plan: Plan, max_checks: int) -> dict:
-    """Smallest collision distance over (up to ``max_checks`` evenly spread) samples."""
+COLLISION_RESOLUTION = 0.05
+"""[m] Distances are resolved exactly below this; above it verify only says "farther"."""
+
+
+def _clearance_along(arm: FloatingArm, plan: Plan, max_checks: int | None) -> dict:
+    """Smallest collision distance over the plan's samples (all, or ``max_checks`` evenly spread).
+
+    Each sample is screened with coal's boolean query at a margin of
+    ``min(COLLISION_RESOLUTION, closest so far)``; exact distances are computed
+    only for the pairs that pass the screen, so the minimum is exact whenever
+    it is below the resolution.
+    """
     checker = CollisionChecker(arm)
     pairs = len(checker.pair_names)
+    empty = {
+        "collision_distance_min": None,
+        "collision_pair": None,
+        "collision_free": None,
+        "collision_resolution": COLLISION_RESOLUTION,
+        "collision_pairs_checked": pairs,
+        "collision_samples": 0,
+    }
     if pairs == 0 or max_checks == 0:
-        return {"collision_distance_min": None, "collision_pair": None, "collision_pairs_checked": pairs, "collision_samples": 0}
+        return empty
     N = plan.time.size
-    indices = np.unique(np.linspace(0, N - 1, min(N, max_checks)).round().astype(int))
+    count = N if max_checks is None else min(N, max_checks)
+    indices = np.unique(np.linspace(0, N - 1, count).round().astype(int))
     best = None
-    for i in indices:
-        q = arm.configuration(plan.joints_path[i])
-        q[:3] = plan.base_position[i]
-        q[3:7] = plan.base_orientation_xyzw[i] / np.linalg.norm(plan.base_orientation_xyzw[i])
-        found = checker.clearance(q)
-        if best is None or found.distance < best.distance:
+    q = arm.q_reference.copy()
+    for i in indices:  # relative poses of the bodies depend on the joints only
+        arm.configuration(plan.joints_path[i], out=q)
+        found = checker.clearance(q, below=COLLISION_RESOLUTION if best is None else min(best.distance, COLLISION_RESOLUTION))
+        if found is not None and (best is None or found.distance < best.distance):
             best = found
     return {
-        "collision_distance_min": best.distance,
-        "collision_pair": list(best.pair),
-        "collision_pairs_checked": pairs,
+        **empty,
+        "collision_distance_min": None if best is None else best.distance,
+        "collision_pair": None if best is None else list(best.pair),
+        "collision_free": best is None or best.distance > 0.0,
         "collision_samples": int(indices.size),
     }
 
 
-def replay_plan(plan: Plan, substeps: int = 1, collision_checks: int = 2000) -> Replay:
+def replay_plan(plan: Plan, substeps: int = 1, collision_checks: int | None = None) -> Replay:
     """Replay a plan through the full momentum equations; see the module docstring.
 
     Args:
         plan: A loaded plan.
         substeps: Magnus steps per sample interval.
         collision_checks: Largest number of samples whose collision clearance is
-            measured (evenly spread; 0 turns it off).
+            measured (evenly spread; None: every sample; 0 turns it off).
 
     Returns:
         The replay, whose ``report`` holds ``attitude_deviation_max`` [rad],

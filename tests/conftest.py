@@ -38,6 +38,19 @@ def ur5_start() -> np.ndarray:
     return np.array(UR5_START)
 
 
+KINOVA_START = np.array([1.5707, 2.618, 4.7124, 3.1415, 2.618, 0.0])  # "arm_up", joint 3 within [19, 341] deg
+
+
+@pytest.fixture(scope="session")
+def kinova_arm(tmp_path_factory) -> FloatingArm:
+    """Kinova Jaco 2 on a 200 kg satellite: joints 1, 4 and 6 are continuous (nq = 2)."""
+    folder = tmp_path_factory.mktemp("kinova")
+    urdf = mount_arm_on_box(
+        example_robot_urdf("kinova"), folder / "kinova_satellite.urdf", mass=200.0, size=(0.8, 0.8, 0.8), mount_xyz=(0.0, 0.0, 0.4)
+    )
+    return load_floating_arm(urdf, "j2s6s200_end_effector", "xyz")
+
+
 PLANAR_SEGMENTS = "1:1.2,-2:0.9,3:1.5,-1:0.6,2:1.0"
 
 

@@ -15,7 +15,7 @@ from hdc_pin.momentum import compute_base_and_coupling_inertia
 from hdc_pin.primitives import enumerate_primitives, make_rate_function, null_direction, primitive_rate
 from hdc_pin.rollout import PathIntegrator, Segment
 
-from conftest import PAPER_START, PLANAR_URDF
+from conftest import KINOVA_START, PAPER_START, PLANAR_URDF
 
 
 def test_planar_numbering_matches_paper_fig1(planar_arm):
@@ -52,8 +52,11 @@ def test_null_direction_of_rank_deficient_block_is_zero():
     np.testing.assert_allclose(null_direction(H), 0.0, atol=1e-14)
 
 
-@pytest.mark.parametrize("arm_name, start", [("planar_arm", PAPER_START), ("ur5_arm", None)])
+@pytest.mark.parametrize(
+    "arm_name, start", [("planar_arm", PAPER_START), ("ur5_arm", None), ("kinova_arm", KINOVA_START)]
+)
 def test_fast_rate_equals_reference_and_is_reactionless(arm_name, start, request, ur5_start):
+    """Closed-form minors against numpy determinants; the kinova arm has continuous joints."""
     arm = request.getfixturevalue(arm_name)
     phi = ur5_start if start is None else start
     data = arm.create_data()
@@ -65,6 +68,12 @@ def test_fast_rate_equals_reference_and_is_reactionless(arm_name, start, request
             y = [phi[j] for j in prim.joints]
             fast = np.array(rate(y, y, 0.0))
             np.testing.assert_allclose(fast, reference[list(prim.joints)], atol=1e-13)
+            # An RK4 stage point y + c k, away from the configuration the closure was made at.
+            k = [0.3, -0.2, 0.1, 0.4][: len(y)]
+            moved = phi.copy()
+            moved[list(prim.joints)] += 0.5 * np.array(k)
+            staged = np.array(rate(y, k, 0.5))
+            np.testing.assert_allclose(staged, primitive_rate(arm, data, moved, prim, direction)[list(prim.joints)], atol=1e-12)
             assert np.linalg.norm(fast) == pytest.approx(1.0, abs=1e-14)  # unit mode
             _, H_bm = compute_base_and_coupling_inertia(arm, data, arm.configuration(phi))
             residual = H_bm[rows] @ reference

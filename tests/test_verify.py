@@ -11,7 +11,7 @@ from hdc_pin.planfile import load_plan, parse_plan
 from hdc_pin.problem import Problem
 from hdc_pin.verify import replay_plan
 
-from conftest import PAPER_SCENARIO, scenario_variant
+from conftest import PAPER_SCENARIO, ROOT, scenario_variant
 
 PAPER_P = [1, -2, 3, -1, 2, 0]
 PAPER_T = [1.2, 0.9, 1.5, 0.6, 1.0, 3.0]
@@ -86,9 +86,45 @@ def test_collision_clearance_is_reported(paper_problem, tmp_path):
     """Folding link 3 back onto link 1 (joints at +-150 deg) brings them within 0.1 m."""
     _, report = paper_problem.write_plan(tmp_path / "plan.json", PAPER_P, PAPER_T)
     assert report["collision_pairs_checked"] == 3  # base-link2, base-link3, link1-link3
-    assert report["collision_distance_min"] > 0.1
+    # The paper's path stays farther than the resolution: no exact number, but clear.
+    assert report["collision_distance_min"] is None and report["collision_free"] is True
     from hdc_pin.collision import CollisionChecker
 
     checker = CollisionChecker(paper_problem.arm)
     folded = checker.clearance(paper_problem.arm.configuration(np.radians([0.0, 150.0, 150.0])))
     assert folded.pair == ("link1_0", "link3_0") and folded.distance < 0.0
+    assert checker.collides(paper_problem.arm.configuration(np.radians([0.0, 150.0, 150.0])))
+
+
+def test_screened_clearance_equals_the_full_distance(ur5_arm, ur5_start):
+    """The screened minimum (boolean query, then distances of the flagged pairs) is the exact one."""
+    from hdc_pin.collision import CollisionChecker
+
+    checker = CollisionChecker(ur5_arm)
+    rng = np.random.default_rng(0)
+    compared = 0
+    for _ in range(20):
+        q = ur5_arm.configuration(ur5_start + rng.uniform(-0.6, 0.6, ur5_start.size))
+        full = checker.clearance(q)
+        screened = checker.clearance(q, below=0.05)
+        if full.distance < 0.05:
+            compared += 1
+            assert screened.pair == full.pair and screened.distance == pytest.approx(full.distance, abs=1e-9)
+        else:
+            assert screened is None
+        if full.distance > 1e-5:
+            assert checker.collides(q, margin=full.distance + 1e-6) and not checker.collides(q, margin=full.distance - 1e-6)
+        elif full.distance < 0.0:
+            assert checker.collides(q)
+    assert compared >= 3
+
+
+def test_rigidly_attached_bodies_are_not_paired(tmp_path):
+    """Panda's fingers, locked on the hand (not in ``joints``), touch each other: not a checked pair."""
+    from hdc_pin.collision import CollisionChecker
+    from hdc_pin.problem import Problem
+
+    problem = Problem.from_scenario(ROOT / "scenarios" / "panda_satellite.toml")
+    names = {frozenset(p) for p in CollisionChecker(problem.arm).pair_names}
+    assert frozenset(("panda_leftfinger_3", "panda_rightfinger_3")) not in names
+    assert any("panda_hand" in a and "panda_link5" in b or "panda_hand" in b and "panda_link5" in a for a, b in names)
