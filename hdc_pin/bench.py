@@ -212,7 +212,8 @@ def bench_planner(
         run = _runner(method)
         case_budget = baseline_budget if slow else budget
         outcomes = [run(problem, seed, case_budget) for seed in range(seeds if method != "rns" else 1)]
-        rows.append(_summary(f"{scenario.stem} (paper)", method, outcomes, case_budget))
+        label = "(paper)" if scenario.stem.startswith("paper") else "(scenario goal)"
+        rows.append(_summary(f"{scenario.stem} {label}", method, outcomes, case_budget))
         if progress:
             progress(rows[-1])
         count = min(baseline_targets, targets) if slow else targets
@@ -225,12 +226,12 @@ def bench_planner(
 
 def format_planner_table(rows: list[dict]) -> str:
     """A plain-text table of :func:`bench_planner` rows."""
-    header = f"{'case':30s} {'method':12s} {'runs':>4s} {'budget':>6s} {'success':>7s} {'evals':>8s} {'time s':>8s} {'error m':>9s}"
+    header = f"{'case':38s} {'method':12s} {'runs':>4s} {'budget':>6s} {'success':>7s} {'evals':>8s} {'time s':>8s} {'error m':>9s}"
     lines = [header, "-" * len(header)]
     for r in rows:
         evals = "-" if r["median_evaluations_to_tolerance"] is None else f"{r['median_evaluations_to_tolerance']:.0f}"
         lines.append(
-            f"{r['case']:30s} {r['method']:12s} {r['runs']:4d} {r['budget']:6d} {100 * r['success_rate']:6.0f}% "
+            f"{r['case']:38s} {r['method']:12s} {r['runs']:4d} {r['budget']:6d} {100 * r['success_rate']:6.0f}% "
             f"{evals:>8s} {r['median_wall_time']:8.3f} {r['median_final_error']:9.2e}"
         )
     lines.append(

@@ -86,7 +86,12 @@ def _build_parser() -> argparse.ArgumentParser:
     b.add_argument("--repeat", type=int, default=5, help="timing repeats; the best is kept")
     b = bench.add_parser("planner", help="success, evaluations and time of the planner and its baselines")
     b.add_argument("--json", action="store_true")
-    b.add_argument("--scenario", type=Path, help="default: scenarios/paper_planar3.toml")
+    b.add_argument(
+        "--scenario",
+        type=Path,
+        action="append",
+        help="a scenario file; repeat for several (default: scenarios/paper_planar3.toml)",
+    )
     b.add_argument("--seeds", type=int, default=5)
     b.add_argument("--targets", type=int, default=50, help="random reachable targets")
     b.add_argument("--budget", type=int, default=20000, help="evaluations per run (hdc-pin, rns)")
@@ -235,16 +240,18 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     def progress(row: dict) -> None:  # each row as soon as it is done: long runs keep what they have
         print(f"  done: {json.dumps(row)}", file=sys.stderr, flush=True)
 
-    rows = bench.bench_planner(
-        args.scenario,
-        seeds=args.seeds,
-        targets=args.targets,
-        budget=args.budget,
-        baseline_targets=args.baseline_targets,
-        baseline_budget=args.baseline_budget,
-        methods=methods,
-        progress=progress,
-    )
+    rows = []
+    for scenario in args.scenario or [None]:
+        rows += bench.bench_planner(
+            scenario,
+            seeds=args.seeds,
+            targets=args.targets,
+            budget=args.budget,
+            baseline_targets=args.baseline_targets,
+            baseline_budget=args.baseline_budget,
+            methods=methods,
+            progress=progress,
+        )
     print(json.dumps(rows, indent=2) if args.json else bench.format_planner_table(rows))
     return 0
 

@@ -283,7 +283,7 @@ class _Planner:
         margin_needed = self.options.limit_margin
         changed = False
         for slot in range(first_slot, max(first_slot, self.h - self.reserve)):
-            best = None
+            scans = {}
             for code in self.codes:
                 if code == 0 or (forced is not None and slot == first_slot and code != forced):
                     continue
@@ -293,13 +293,12 @@ class _Planner:
                 inside = np.min(self.problem.arm.limit_margin(scan.joints), axis=1) >= margin_needed
                 distance = np.where(inside, np.linalg.norm(scan.ee_world - goal, axis=1), np.inf)
                 distance[0] = np.inf  # the start of the curve is no move
-                k = int(np.argmin(distance))
-                bound = math.inf if forced is not None and slot == first_slot else current
-                if distance[k] < bound and (best is None or distance[k] < best[0]):
-                    best = (float(distance[k]), code, float(scan.tau[k]), scan.joints[k])
+                scans[code] = (scan, distance)
+            bound = math.inf if forced is not None and slot == first_slot else current
+            best = self._closest_clear_node(scans, bound)
             if best is None:
                 break
-            current, c[slot], x[slot], phi = best[0], best[1], best[2], best[3]
+            current, c[slot], x[slot], phi = best
             changed = True
             if current <= self.target:
                 break
@@ -307,6 +306,26 @@ class _Planner:
             if c[slot] == 0 and slot >= first_slot:
                 x[slot] = 0.0
         return (tuple(c), x) if changed else None
+
+    def _closest_clear_node(self, scans: dict, bound: float) -> tuple[float, int, float, np.ndarray] | None:
+        """The scanned node closest to the goal (closer than ``bound``) reached without collision.
+
+        Only the winner's curve is checked, node by node up to the winner (the
+        scan's spacing; the full evaluation checks densely later). A collision
+        cuts that curve there and the next best node is tried.
+        """
+        checked = {code: 0 for code in scans}  # nodes known clear on each curve
+        while True:
+            code, k = min(((code, int(np.argmin(d))) for code, (_, d) in scans.items()), key=lambda ck: scans[ck[0]][1][ck[1]], default=(None, 0))
+            if code is None or not scans[code][1][k] < bound:
+                return None
+            scan, distance = scans[code]
+            hit = next((i for i in range(checked[code] + 1, k + 1) if self.problem.collides(scan.joints[i])), None)
+            if hit is None:
+                checked[code] = k
+                return float(distance[k]), code, float(scan.tau[k]), scan.joints[k]
+            distance[hit:] = np.inf
+            checked[code] = hit - 1
 
     # -- search: the finishing step (tangent basis, non-negative least squares) ---------------
 

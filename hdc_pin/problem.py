@@ -15,7 +15,7 @@ import hashlib
 import math
 import tempfile
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -151,6 +151,7 @@ class Problem:
                 )
         self.start = start
         self.integrator = PathIntegrator(arm, start, options)
+        self._coarse: PathIntegrator | None = None  # the collision check's coarse pass
         if scenario.goal_position is not None:
             self.goal = np.asarray(scenario.goal_position, dtype=float)
         else:
@@ -239,14 +240,27 @@ class Problem:
         settings = self.scenario.planner
         if self.collision is None or not settings.avoid_collisions:
             return None
-        path = self.trajectory(primitives, durations)
+        if self._coarse is None:
+            self._coarse = PathIntegrator(self.arm, self.start, replace(self.integrator.options, sample_spacing=0.05))
+        segments = self.to_segments(primitives, durations)
         q = self.arm.q_reference.copy()
         margin = settings.collision_margin
-        for k in range(path.time.size):
-            self.arm.configuration(path.joints[k], out=q)
-            if self.collision.collides(q, margin):
-                return float(path.time[k]), self.collision.clearance(q, below=margin)
+        # A coarse pass first (most colliding paths show there, at a fifth of the cost),
+        # then the dense one, which alone decides that a path is clear.
+        for integrator in (self._coarse, self.integrator):
+            path = integrator.trajectory(segments)
+            for k in range(path.time.size):
+                self.arm.configuration(path.joints[k], out=q)
+                if self.collision.collides(q, margin):
+                    return float(path.time[k]), self.collision.clearance(q, below=margin)
         return None
+
+    def collides(self, joints: np.ndarray) -> bool:
+        """True if joint values ``joints`` (n,) bring two checked bodies closer than the margin."""
+        settings = self.scenario.planner
+        if self.collision is None or not settings.avoid_collisions:
+            return False
+        return self.collision.collides(self.arm.configuration(joints), settings.collision_margin)
 
     def trajectory(self, primitives: Sequence[int], durations: Sequence[float]) -> Trajectory:
         """Dense samples of ``(P, T)`` for the plan file."""

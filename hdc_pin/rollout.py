@@ -76,7 +76,8 @@ class RolloutOptions:
         rate_mode: ``"unit"`` or ``"paper"`` (see :mod:`hdc_pin.primitives`).
         xi: The paper's ``xi`` (m_b + 1,), needed in paper mode.
         time_scaling: ``"constant"`` (the paper's constant ``xi``) or ``"smooth"``.
-        sample_spacing: Dense output: largest joint motion between samples [rad].
+        sample_spacing: Dense output: largest joint motion between samples
+            [rad]; plans use 0.01, the planner's coarse collision pass 0.05.
     """
 
     max_step: float = 0.1
@@ -98,8 +99,8 @@ class RolloutOptions:
                 raise ScenarioError("planner.xi", "paper rate mode needs a finite, non-zero xi")
         if self.time_scaling not in TIME_SCALINGS:
             raise ScenarioError("planner.time_scaling", f"must be one of {TIME_SCALINGS}, got {self.time_scaling!r}")
-        if not (math.isfinite(self.sample_spacing) and 0 < self.sample_spacing <= 0.01):
-            raise ScenarioError("sample_spacing", "must be in (0, 0.01] rad")
+        if not (math.isfinite(self.sample_spacing) and 0 < self.sample_spacing <= 0.1):
+            raise ScenarioError("sample_spacing", "must be in (0, 0.1] rad")
 
 
 @dataclass(frozen=True, eq=False)

@@ -53,6 +53,12 @@ def test_plan_carries_its_composed_urdf(tmp_path, capsys):
         ({'controlled_axes = "xyz"': 'controlled_axes = "xyz"\njoints = ["shoulder_pan_joint", "ee_fixed_joint"]'}, "not a movable joint: 'ee_fixed_joint'"),
         ({"[robot.base]": "[robot.bus]"}, "robot.bus"),
         ({"mount_xyz = [0.0, 0.0, 0.6]": "mount_xyz = [0.0, 0.0, 0.1]"}, "robot.base.mount_xyz: the arm is inside the satellite bus"),
+        (
+            {"joints = [0.5, -1.2, 1.8, -2.0, -1.57, 0.0]": "joints = [0.5, -1.2, 3.01, 2.48, -1.57, 0.0]"},
+            "start.joints: the robot collides with itself at the start (shoulder_link_0 and forearm_link_0",
+        ),
+        ({"max_evaluations = 20000": "max_evaluations = 20000\ncollision_margin = -0.01"}, "planner.collision_margin: must be >= 0"),
+        ({"max_evaluations = 20000": 'max_evaluations = 20000\navoid_collisions = "yes"'}, "planner.avoid_collisions: must be true or false"),
     ],
 )
 def test_bad_composition_exit_2(replace, message, tmp_path, capsys):
@@ -82,3 +88,24 @@ def test_custom_urdf_with_world_root_continuous_joint_and_tool(tmp_path):
     report = replay_plan(load_plan(tmp_path / "plan.json")).report
     assert max(report["attitude_deviation_max_per_axis"]) <= 1e-8
     assert report["end_effector_error_to_goal"] <= 1e-3
+
+
+def _path_clearance(problem: Problem, primitives, durations) -> float:
+    """Smallest exact distance over the checked pairs at every dense sample of the path."""
+    path = problem.trajectory(primitives, durations)
+    return min(problem.collision.clearance(problem.arm.configuration(j)).distance for j in path.joints)
+
+
+def test_collision_margin_binds_the_planner(tmp_path):
+    """UR5 scenario: the unconstrained plan passes 13.52 mm from a self-collision (forearm and
+    wrist 2, below the start's 14.0 mm). Asking for 13.6 mm makes the planner find another path."""
+    from hdc_pin.planner import plan
+
+    free = Problem.from_scenario(_variant(tmp_path, **{"max_evaluations = 20000": "max_evaluations = 5000\navoid_collisions = false"}))
+    first = plan(free)
+    assert first.reached and _path_clearance(free, first.primitives, first.durations) < 0.0136
+    constrained = Problem.from_scenario(_variant(tmp_path, **{"max_evaluations = 20000": "max_evaluations = 5000\ncollision_margin = 0.0136"}))
+    second = plan(constrained)
+    assert second.reached and second.primitives != first.primitives
+    assert _path_clearance(constrained, second.primitives, second.durations) >= 0.0136
+    assert second.counts["collision_checks"] >= 1

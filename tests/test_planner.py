@@ -12,7 +12,7 @@ from hdc_pin.cli import main
 from hdc_pin.planner import _Planner, PlannerOptions, plan
 from hdc_pin.problem import Problem
 
-from conftest import PAPER_SCENARIO
+from conftest import PAPER_SCENARIO, ROOT
 
 PAPER_XI = PAPER_SCENARIO.with_name("paper_planar3_xi.toml")
 
@@ -110,3 +110,21 @@ def test_public_api_names():
     assert callable(hdc_pin.plan) and hdc_pin.plan is plan
     assert hdc_pin.planfile.load_plan is hdc_pin.load_plan
     assert set(hdc_pin.__all__) <= set(dir(hdc_pin))
+
+
+SPATIAL = [ROOT / "scenarios" / f"{name}_satellite.toml" for name in ("ur5", "panda", "kinova")]
+
+
+@pytest.mark.parametrize("scenario", SPATIAL, ids=lambda p: p.stem)
+def test_spatial_arms_plan_and_verify(scenario, tmp_path, capsys):
+    """Each spatial scenario: reached within 1 mm, all three axes held, within limits, no collision."""
+    out = tmp_path / "plan.json"
+    assert main(["plan", str(scenario), "--out", str(out), "--quiet"]) == 0
+    doc = json.loads(out.read_text())
+    assert doc["result"]["status"] == "reached" and doc["result"]["position_error"] <= 1e-3
+    assert np.linalg.norm(np.array(doc["goal"]["position"]) - doc["trajectory"]["end_effector"][0]) >= 0.1  # a 10+ cm goal
+    capsys.readouterr()
+    assert main(["verify", str(out), "--max-attitude-deviation", "1e-8", "--max-position-error", "1e-3", "--min-clearance", "0.0"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert max(report["attitude_deviation_max_per_axis"]) <= 1e-8
+    assert report["joint_limit_violation"] == 0.0 and report["collision_free"] is True
