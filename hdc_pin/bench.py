@@ -136,8 +136,9 @@ def random_reachable_targets(problem, count: int, seed: int = 0, max_active: int
     """End points of random primitive sequences from the start: reachable by construction.
 
     Sequences of 2..``max_active`` random allowed primitives with durations in
-    [0.2, 2.0] s; kept only when they stay 0.01 rad inside the joint limits and
-    meet no singular primitive.
+    [0.2, 2.0] s; kept only when they stay 0.01 rad inside the joint limits,
+    meet no singular primitive and pass the planner's collision check
+    (:meth:`~hdc_pin.problem.Problem.first_collision`).
     """
     rng = np.random.default_rng(seed)
     moving = [c for c in problem.allowed_primitives if c != 0]
@@ -148,7 +149,7 @@ def random_reachable_targets(problem, count: int, seed: int = 0, max_active: int
         primitives = [int(c) for c in rng.choice(moving, size=k)] + [0] * (h - k)
         durations = list(rng.uniform(0.2, 2.0, size=k)) + [0.0] * (h - k)
         e = problem.evaluate(primitives, durations)
-        if e.singular is None and e.margin > 0.01:
+        if e.singular is None and e.margin > 0.01 and problem.first_collision(primitives, durations) is None:
             targets.append(e.end_effector)
     return targets
 

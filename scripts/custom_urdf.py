@@ -3,7 +3,7 @@
 The arm has what real URDFs have: a `world` root link with a fixed joint, a
 continuous joint (nq = 2 in Pinocchio), a fixed tool frame. The script
 writes the URDF and a scenario, lists the primitives, rolls out a sequence,
-verifies it, and plans to a 10 cm offset.
+verifies it, and plans to 10 cm and 15 cm offsets.
 
 Run: .venv/bin/python scripts/custom_urdf.py [OUT_DIR]
 """
@@ -78,10 +78,19 @@ max_evaluations = 5000
     problem.write_plan(sim, [1, -7, 12, 0], [0.3, 0.4, 0.3, 1.0])
     report = hdc_pin.replay_plan(hdc_pin.load_plan(sim)).report
     print(f"simulated 3 segments: attitude deviation {max(report['attitude_deviation_max_per_axis']):.2e} rad (max over x, y, z)")
-    result = hdc_pin.plan(problem, seed=0)
-    print(f"plan to a 10 cm offset: {result.status}, error {result.error:.2e} m, {result.evaluations} evaluations, {result.wall_time:.1f} s")
-    problem.write_plan(out_dir / "plan.json", result.primitives, result.durations)
-    return 0 if result.reached else 1
+    reached = True
+    for name, offset in (("plan.json", (0.10, 0.0, 0.0)), ("plan_15cm.json", (0.15, 0.0, 0.0))):
+        target = problem.integrator.ee_start_world + offset  # the scenario's goal is the 10 cm one
+        goal = hdc_pin.Problem.from_scenario(scenario, target=target)
+        result = hdc_pin.plan(goal, seed=0)
+        print(
+            f"plan to a {100 * offset[0]:.0f} cm offset: {result.status}, error {result.error:.2e} m, "
+            f"{result.evaluations} evaluations, {result.wall_time:.1f} s"
+        )
+        summary = {"evaluations": result.evaluations, "wall_time": result.wall_time, "seed": result.seed}
+        goal.write_plan(out_dir / name, result.primitives, result.durations, summary)
+        reached = reached and result.reached
+    return 0 if reached else 1
 
 
 if __name__ == "__main__":

@@ -71,7 +71,7 @@ def test_bad_composition_exit_2(replace, message, tmp_path, capsys):
 
 
 def test_custom_urdf_with_world_root_continuous_joint_and_tool(tmp_path):
-    """scripts/custom_urdf.py: its own arm, mounted via [robot.base], plans to a 10 cm offset."""
+    """scripts/custom_urdf.py: its own arm, mounted via [robot.base], plans to 10 and 15 cm offsets."""
     import importlib.util
 
     spec = importlib.util.spec_from_file_location("custom_urdf", ROOT / "scripts" / "custom_urdf.py")
@@ -85,9 +85,13 @@ def test_custom_urdf_with_world_root_continuous_joint_and_tool(tmp_path):
     from hdc_pin.planfile import load_plan
     from hdc_pin.verify import replay_plan
 
-    report = replay_plan(load_plan(tmp_path / "plan.json")).report
-    assert max(report["attitude_deviation_max_per_axis"]) <= 1e-8
-    assert report["end_effector_error_to_goal"] <= 1e-3
+    for name, offset in (("plan.json", 0.10), ("plan_15cm.json", 0.15)):
+        plan = load_plan(tmp_path / name)
+        assert np.linalg.norm(plan.goal - plan.end_effector_path[0]) == pytest.approx(offset, abs=1e-9)
+        report = replay_plan(plan).report
+        assert max(report["attitude_deviation_max_per_axis"]) <= 1e-8
+        assert report["end_effector_error_to_goal"] <= 1e-3
+        assert report["joint_limit_violation"] == 0.0 and report["collision_free"] is not False
 
 
 def _path_clearance(problem: Problem, primitives, durations) -> float:
