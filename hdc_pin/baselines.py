@@ -176,8 +176,9 @@ def run_rns_control(
     cols = list(arm.v_index)
     integrator = problem.integrator
     lower, upper = arm.lower, arm.upper
-    middle = np.where(np.isfinite(lower + upper), 0.5 * (lower + upper), 0.0)
-    span = np.where(np.isfinite(upper - lower), upper - lower, np.inf)
+    bounded = np.isfinite(lower) & np.isfinite(upper)  # continuous joints have neither
+    middle = np.where(bounded, 0.5 * (np.where(bounded, lower, 0.0) + np.where(bounded, upper, 0.0)), 0.0)
+    span = np.where(bounded, np.where(bounded, upper, 1.0) - np.where(bounded, lower, 0.0), np.inf)
     start = time.perf_counter()
 
     def rate(phi: np.ndarray) -> np.ndarray:

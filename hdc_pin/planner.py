@@ -20,14 +20,16 @@ structure of the problem: every primitive's path is a curve, cheap to scan.
 1. *Greedy construction* (first iteration, and to fill empty slots later):
    slot by slot, scan every allowed signed primitive's curve from the current
    configuration (:meth:`~hdc_pin.rollout.PathIntegrator.scan`, within the
-   joint limits) and keep the node closest to the goal; stop when no curve
-   gets closer.
+   joint limits and free of collisions) and keep the node closest to the
+   goal; stop when no curve gets closer.
 2. *Polish* (every iteration, once per incumbent): Levenberg-Marquardt on the
-   durations of the active slots with ``P`` fixed, finite-difference
-   Jacobian of the end point, steps clipped to the bounds and kept only if
-   they improve while staying feasible. With two or more active slots it
-   converges quadratically; with one it is the closest point along the
-   curve.
+   *signed* durations of the active slots (a duration pushed below zero
+   reverses its primitive, which retraces the curve: the end point is smooth
+   through zero), finite-difference Jacobian of the end point, steps kept
+   only if they improve while staying feasible, up to 20 steps, stopping
+   after three that gain under 10 % each. With three or more active slots it
+   converges quadratically where the Jacobian has rank 3; with one it is the
+   closest point along the curve.
 3. *Finishing*: in the slots the greedy construction leaves free (three),
    the primitives whose end-effector tangents ``J* qdot^a`` reach the goal
    by non-negative least squares (a first-order step with well-spread
@@ -80,7 +82,7 @@ class PlannerOptions:
     limit_margin: float = 0.005
     greedy: bool = True
     polish: bool = True
-    polish_iterations: int = 8
+    polish_iterations: int = 20
     finite_difference: float = 1e-6
     extended_poll_trigger: float = 0.05
 
@@ -388,7 +390,8 @@ class _Planner:
         current = self.evaluate(c, x)
         if not self.feasible(current) and only is None:
             return None
-        improved = slow = False
+        improved = False
+        slow = 0  # consecutive steps that gained under 10 %
         damping = 1e-6
         eps = self.options.finite_difference
         for _ in range(self.options.polish_iterations):
@@ -407,21 +410,37 @@ class _Planner:
             for _ in range(4):  # raise the damping until a step improves
                 JtJ = J.T @ J
                 delta = np.linalg.solve(JtJ + damping * (np.trace(JtJ) / len(active) + 1e-12) * np.eye(len(active)), -J.T @ r)
-                trial = x.copy()
-                trial[active] = np.clip(x[active] + delta, self.lower[active], self.upper[active])
+                trial_c, trial = self._signed_step(c, x, active, delta)
                 before = self.rollouts
-                candidate = self.evaluate(c, trial)
+                candidate = self.evaluate(trial_c, trial)
                 self.polish_rollouts += self.rollouts - before
                 if self.feasible(candidate) and candidate.error < current.error:
-                    slow = candidate.error > 0.9 * current.error
-                    x, current, accepted, improved = trial, candidate, True, True
+                    slow = slow + 1 if candidate.error > 0.9 * current.error else 0
+                    c, x, current, accepted, improved = trial_c, trial, candidate, True, True
                     damping = max(damping / 10, 1e-9)
                     break
                 damping *= 100
-            if not accepted or slow:
-                break  # no step, or under 10 % per step: a bound or a local minimum, not worth more
+            if not accepted or slow >= 3:
+                break  # no step, or three under 10 %: a bound or a local minimum, not worth more
         self.polished.add(self._key(c, x))  # polishing it again would give the same answer
         return (c, x) if improved else None
+
+    def _signed_step(self, c: tuple, x: np.ndarray, active: Sequence[int], delta: np.ndarray) -> tuple[tuple, np.ndarray]:
+        """Durations ``x + delta`` on the active slots, a duration driven below 0 reversing its primitive.
+
+        Running ``-i`` for ``t`` retraces ``+i`` for ``t`` backwards (its rate is
+        the exact opposite at every point), so the end point is a smooth function
+        of the *signed* duration through 0: the LM step continues there instead
+        of stopping at the bound. Without the opposite code (``directions =
+        "positive"``) the duration stops at 0.
+        """
+        c2, x2 = list(c), np.array(x, dtype=float)
+        for i, d in zip(active, delta):
+            value = x2[i] + d
+            if value < 0.0 and -c2[i] in self.codes:
+                c2[i], value = -c2[i], -value
+            x2[i] = min(max(value, self.lower[i]), self.upper[i])
+        return tuple(c2), x2
 
     def _merit(self, c: tuple, x: np.ndarray) -> tuple[bool, float]:
         """Sort key of a point: feasible first, then by error."""

@@ -128,3 +128,31 @@ def test_spatial_arms_plan_and_verify(scenario, tmp_path, capsys):
     report = json.loads(capsys.readouterr().out)
     assert max(report["attitude_deviation_max_per_axis"]) <= 1e-8
     assert report["joint_limit_violation"] == 0.0 and report["collision_free"] is True
+
+
+def test_reversed_primitive_retraces_its_curve(paper_problem):
+    """End point as a function of the signed duration is smooth through 0: -i for t undoes +i for t."""
+    h = paper_problem.segments
+    pad = [0] * (h - 2)
+    there = paper_problem.evaluate([1, -1, *pad], [0.7, 0.7, *[0.0] * (h - 2)])
+    np.testing.assert_allclose(there.joints, paper_problem.start, atol=1e-9)
+    step = 1e-4
+    ahead = paper_problem.evaluate([2, *pad, 0], [step, *[0.0] * (h - 1)]).end_effector
+    behind = paper_problem.evaluate([-2, *pad, 0], [step, *[0.0] * (h - 1)]).end_effector
+    start = paper_problem.integrator.ee_start_world
+    # One-sided differences agree to first order: ahead + behind - 2 start is O(step^2).
+    assert np.linalg.norm(ahead - start) > 1e-5
+    assert np.linalg.norm(ahead + behind - 2 * start) < 1e-3 * np.linalg.norm(ahead - start)
+
+
+def test_polish_continues_through_a_reversal(paper_problem):
+    """A goal that needs primitive -1 is polished to from +1: the signed step flips the slot."""
+    h = paper_problem.segments
+    goal = paper_problem.evaluate([-1, 2, *[0] * (h - 2)], [0.25, 0.6, *[0.0] * (h - 2)]).end_effector
+    problem = Problem.from_scenario(PAPER_SCENARIO, target=goal)
+    planner = _Planner(problem, PlannerOptions())
+    c, x = planner._signed_step((1, 2, *[0] * (h - 2)), np.array([0.1, 0.6, *[0.0] * (h - 2)]), [0], np.array([-0.3]))
+    assert c[0] == -1 and x[0] == pytest.approx(0.2)
+    polished = planner.polish((1, 2, *[0] * (h - 2)), np.array([0.05, 0.55, *[0.0] * (h - 2)]))
+    assert polished is not None and polished[0][0] == -1
+    assert planner.evaluate(*polished).error <= planner.target  # the polish stops at the target
