@@ -9,7 +9,8 @@ plan, sampled between the nodes, inside the limits too). Second constraint:
 no collision along the path (:meth:`~hdc_pin.problem.Problem.first_collision`,
 coal at every dense sample, ``planner.collision_margin`` apart); a colliding
 path is rejected outright (extreme barrier). It is checked only for points
-that would improve the best feasible one, so it costs a few dense passes per
+that would improve the best feasible one (of all evaluations, or of those
+MADS has seen) and for the answer, so it costs tens of dense passes per
 plan, not one per evaluation.
 
 MADS (:mod:`hdc_pin.mads`) supplies the globalisation: OrthoMADS polls of
@@ -151,6 +152,8 @@ class _Planner:
     polished: set = field(default_factory=set)
     extended: set = field(default_factory=set)
     best_error: float = math.inf
+    mads_best_error: float = math.inf  # best feasible error among the points MADS has seen
+    collision_checked: set = field(default_factory=set)
     history: list = field(default_factory=list)
     start_time: float = field(default_factory=time.perf_counter)
 
@@ -189,19 +192,28 @@ class _Planner:
         self._spend()
         found = self.problem.evaluate(key[0], key[1])
         self.rollouts += 1
-        if self.feasible(found) and found.error < self.best_error:
-            # Collisions are checked lazily, on the points that would improve the best one:
-            # a dense pass costs tens of rollouts, and no other point can become the answer.
-            self.collision_checks += 1
-            hit = self.problem.first_collision(key[0], key[1])
-            if hit is not None:
-                found = dataclasses.replace(found, collision=hit)
         self.memo[key] = found
+        if self.feasible(found) and found.error < self.best_error:
+            # Collisions are checked lazily (a dense pass costs tens of rollouts): here on the
+            # points that would improve the best one, in blackbox() on those that would
+            # improve MADS's incumbent, and on the final answer.
+            found = self.check_collision(key)
         if self.feasible(found) and found.error < self.best_error:
             self.best_error = found.error
             self.history.append((self.evaluations, found.error))
             if self.progress is not None:
                 self.progress(self.evaluations, found.error, time.perf_counter() - self.start_time)
+        return found
+
+    def check_collision(self, key: tuple) -> Evaluation:
+        """The memoised evaluation of ``key`` with its path checked for collisions (once)."""
+        found = self.memo[key]
+        if key not in self.collision_checked:
+            self.collision_checked.add(key)
+            self.collision_checks += 1
+            hit = self.problem.first_collision(*key)
+            if hit is not None:
+                found = self.memo[key] = dataclasses.replace(found, collision=hit)
         return found
 
     def constraint(self, e: Evaluation) -> float:
@@ -218,6 +230,12 @@ class _Planner:
             e = self.evaluate(c, x)
         except _Budget:  # spent by the search's scans: reject, and the callback stops MADS
             return math.inf, [math.inf]
+        if self.feasible(e) and e.error < self.mads_best_error:
+            # It may become MADS's incumbent: check it too (the best overall may be a search
+            # probe MADS never sees).
+            e = self.check_collision(self._key(c, x))
+            if self.feasible(e):
+                self.mads_best_error = e.error
         return e.error, [self.constraint(e)]
 
     def mads_callback(self, progress: MadsProgress) -> bool:
@@ -568,7 +586,10 @@ def plan(
 def _result(planner: _Planner, mads: MadsResult | None, c: tuple, x: np.ndarray, stop: str) -> PlanResult:
     x = np.asarray(x, dtype=float)
     # MADS's best point is the best feasible one if any (search points pass through MADS too).
-    best = planner.memo.get(planner._key(c, x)) or planner.problem.evaluate(c, x)
+    key = planner._key(c, x)
+    if key not in planner.memo:
+        planner.memo[key] = planner.problem.evaluate(*key)
+    best = planner.check_collision(key) if planner.feasible(planner.memo[key]) else planner.memo[key]
     reached = planner.feasible(best) and best.error <= planner.problem.tolerance
     return PlanResult(
         reached=reached,

@@ -113,3 +113,14 @@ def test_collision_margin_binds_the_planner(tmp_path):
     assert second.reached and second.primitives != first.primitives
     assert _path_clearance(constrained, second.primitives, second.durations) >= 0.0136
     assert second.counts["collision_checks"] >= 1
+
+
+def test_best_plan_returned_without_reaching_is_collision_free(tmp_path):
+    """13.8 mm cannot be kept (the planner does not reach the goal with it in 500 evaluations);
+    the best plan it returns still keeps it: MADS's incumbent is collision-checked too."""
+    from hdc_pin.planner import plan
+
+    problem = Problem.from_scenario(_variant(tmp_path, **{"max_evaluations = 20000": "max_evaluations = 500\ncollision_margin = 0.0138"}))
+    result = plan(problem)
+    assert not result.reached
+    assert _path_clearance(problem, result.primitives, result.durations) >= 0.0138
