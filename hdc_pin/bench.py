@@ -130,6 +130,7 @@ def format_rollout_table(rows: list[dict]) -> str:
 # -- hdc-pin bench planner ------------------------------------------------------------
 
 PLANNER_METHODS = ("hdc", "nomad", "rns", "random")
+SPATIAL_SCENARIOS = tuple(_MODELS.parent / "scenarios" / f"{name}_satellite.toml" for name in ("ur5", "panda", "kinova"))
 
 
 def random_reachable_targets(problem, count: int, seed: int = 0, max_active: int = 5) -> list[np.ndarray]:

@@ -92,6 +92,11 @@ def _build_parser() -> argparse.ArgumentParser:
         action="append",
         help="a scenario file; repeat for several (default: scenarios/paper_planar3.toml)",
     )
+    b.add_argument(
+        "--spatial",
+        action="store_true",
+        help="add the three spatial arms: scenarios/{ur5,panda,kinova}_satellite.toml",
+    )
     b.add_argument("--seeds", type=int, default=5)
     b.add_argument("--targets", type=int, default=50, help="random reachable targets")
     b.add_argument("--budget", type=int, default=20000, help="evaluations per run (hdc-pin, rns)")
@@ -240,8 +245,11 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     def progress(row: dict) -> None:  # each row as soon as it is done: long runs keep what they have
         print(f"  done: {json.dumps(row)}", file=sys.stderr, flush=True)
 
+    scenarios = list(args.scenario or [])
+    if args.spatial:
+        scenarios += list(bench.SPATIAL_SCENARIOS)
     rows = []
-    for scenario in args.scenario or [None]:
+    for scenario in scenarios or [None]:
         rows += bench.bench_planner(
             scenario,
             seeds=args.seeds,

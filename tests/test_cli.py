@@ -155,3 +155,16 @@ def test_usage_errors_are_one_line(capsys):
     assert main(["nonsense"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1
+
+
+def test_bench_planner_rows(capsys):
+    """bench planner: the paper's study by default; --spatial adds the three spatial arms."""
+    assert main(["bench", "planner", "--methods", "hdc", "--targets", "2", "--seeds", "1", "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert [r["case"] for r in rows] == ["paper_planar3 (paper)", "paper_planar3 random targets"]
+    assert all(r["success_rate"] == 1.0 for r in rows)
+    argv = ["bench", "planner", "--spatial", "--methods", "rns", "--targets", "1", "--seeds", "1", "--budget", "20", "--json"]
+    assert main(argv) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert [r["case"].split()[0] for r in rows] == [name for name in ("ur5_satellite", "panda_satellite", "kinova_satellite") for _ in (0, 1)]
+    assert all(r["method"] == "rns" and r["budget"] == 20 for r in rows)
