@@ -40,6 +40,9 @@ structure of the problem: every primitive's path is a curve, cheap to scan.
 
 Evaluations are counted honestly: every rollout of a sequence counts one,
 and so does every curve scan (it costs about as much as one rollout).
+Collision passes are not evaluations; ``counts["collision_checks"]`` has
+their number (each costs a dense pass of the path, up to tenths of a second
+when bodies pass within millimetres of the margin).
 """
 
 from __future__ import annotations
