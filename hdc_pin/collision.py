@@ -8,7 +8,10 @@ Pairs checked: every pair of collision geometries of the URDF except
   by Pinocchio, so a fixed tool or flange counts as part of its link;
 - those that cannot move relative to each other: no planned joint lies
   between them (gripper fingers locked on the hand, two bodies on the bus).
-  Their distance is the same all along the path.
+  Their distance is the same all along the path;
+- those an SRDF's ``disable_collisions`` lists (the robot maker's pairs that
+  cannot or may touch, e.g. the UR5's forearm and wrist links): a scenario's
+  ``robot.srdf``, by default example-robot-data's SRDF of ``robot.arm``.
 
 Two queries, both on coal's geometry (meshes as OBBRSS bounding-volume trees):
 
@@ -23,7 +26,10 @@ Two queries, both on coal's geometry (meshes as OBBRSS bounding-volume trees):
 from __future__ import annotations
 
 import math
+import xml.etree.ElementTree as ET
+from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -45,6 +51,24 @@ class Clearance:
     pair: tuple[str, str]
 
 
+def read_disabled_pairs(srdf: Path) -> tuple[tuple[str, str], ...]:
+    """The ``<disable_collisions link1= link2=/>`` pairs of an SRDF file, as link names.
+
+    Raises:
+        ModelError: The file is missing or is not XML.
+    """
+    try:
+        root = ET.parse(srdf).getroot()
+    except (OSError, ET.ParseError) as e:
+        raise ModelError(str(srdf), f"cannot read the SRDF ({e})") from None
+    pairs = []
+    for element in root.iter("disable_collisions"):
+        a, b = element.get("link1"), element.get("link2")
+        if a and b:
+            pairs.append((a, b))
+    return tuple(pairs)
+
+
 def _ancestors(model: pin.Model, joint: int) -> set[int]:
     """Joint ``joint`` and every joint above it, up to the universe (0, excluded)."""
     out = set()
@@ -59,9 +83,11 @@ class CollisionChecker:
 
     Args:
         arm: The floating arm; its URDF's ``<collision>`` elements are used.
+        disabled: Pairs of link names never checked (an SRDF's
+            ``disable_collisions``); names the model does not have are ignored.
     """
 
-    def __init__(self, arm: FloatingArm) -> None:
+    def __init__(self, arm: FloatingArm, disabled: Sequence[tuple[str, str]] = ()) -> None:
         self.arm = arm
         model = arm.model
         folder = str(arm.urdf_path.parent)
@@ -72,7 +98,9 @@ class CollisionChecker:
         except (ValueError, RuntimeError) as e:
             raise ModelError(str(arm.urdf_path), f"cannot load the collision geometry ({str(e).splitlines()[0]})") from e
         planned = {model.getJointId(name) for name in arm.joint_names}
+        skip = {frozenset(pair) for pair in disabled}
         objects = self.geometry.geometryObjects
+        link = [model.frames[o.parentFrame].name for o in objects]
         for i in range(len(objects)):
             for j in range(i + 1, len(objects)):
                 a, b = objects[i].parentJoint, objects[j].parentJoint
@@ -80,6 +108,8 @@ class CollisionChecker:
                     continue
                 if not (_ancestors(model, a) ^ _ancestors(model, b)) & planned:
                     continue  # rigidly attached to each other
+                if frozenset((link[i], link[j])) in skip:
+                    continue
                 self.geometry.addCollisionPair(pin.CollisionPair(i, j))
         self.data = pin.GeometryData(self.geometry)
         self._model_data = model.createData()

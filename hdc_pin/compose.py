@@ -41,6 +41,19 @@ def example_robot_urdf(name: str) -> Path:
     return Path(getModelPath(sub)) / sub
 
 
+def example_robot_srdf(name: str) -> Path | None:
+    """Path of an example-robot-data robot's SRDF, or None if it has none."""
+    from example_robot_data.robots_loader import ROBOTS
+    from example_robot_data.utils import getModelPath
+
+    loader = ROBOTS[name]
+    if not loader.srdf_filename:
+        return None
+    sub = os.path.join(loader.path, loader.srdf_subpath, loader.srdf_filename)
+    path = Path(getModelPath(sub)) / sub
+    return path if path.is_file() else None
+
+
 def _box_inertia(mass: float, size: Sequence[float]) -> tuple[float, float, float]:
     x, y, z = size
     return (mass * (y * y + z * z) / 12, mass * (x * x + z * z) / 12, mass * (x * x + y * y) / 12)

@@ -38,6 +38,8 @@ class Plan:
         urdf_path: Resolved path of ``robot.urdf``.
         end_effector, joints, controlled_axes, locked_joints: From ``robot``.
         joint_limits: (n, 2) [rad] or None when the file has none (use the URDF's).
+        disabled_collision_pairs: Link-name pairs whose collisions are not checked
+            (the scenario's SRDF ``disable_collisions``; empty if the file has none).
         start: (n,) [rad].
         goal: (3,) world frame [m].
         tolerance: [m].
@@ -54,6 +56,7 @@ class Plan:
     controlled_axes: str
     locked_joints: dict[str, float]
     joint_limits: np.ndarray | None
+    disabled_collision_pairs: tuple[tuple[str, str], ...]
     start: np.ndarray
     goal: np.ndarray
     tolerance: float
@@ -81,6 +84,7 @@ def build_plan(
     controlled_axes: str,
     locked_joints: dict[str, float],
     joint_limits: np.ndarray,
+    disabled_collision_pairs: Sequence[tuple[str, str]],
     start: np.ndarray,
     goal: np.ndarray,
     tolerance: float,
@@ -117,6 +121,7 @@ def build_plan(
             "locked_joints": dict(locked_joints),
             # null for an unbounded side (continuous joints): JSON has no infinity
             "joint_limits": [[None if not math.isfinite(v) else v for v in pair] for pair in np.asarray(joint_limits).tolist()],
+            "disabled_collision_pairs": [list(pair) for pair in disabled_collision_pairs],
         },
         "start": {"joints": np.asarray(start).tolist()},
         "goal": {"position": np.asarray(goal).tolist(), "tolerance": tolerance},
@@ -249,6 +254,9 @@ def parse_plan(doc: Any, path: str | Path) -> Plan:
         raise PlanFileError(path, f"robot.urdf {str(urdf_path)!r} not found")
     locked = _get(doc, "robot.locked_joints", dict, path) if "locked_joints" in doc["robot"] else {}
     limits = _joint_limits(doc, n, path) if "joint_limits" in doc["robot"] else None
+    disabled = _get(doc, "robot.disabled_collision_pairs", list, path) if "disabled_collision_pairs" in doc["robot"] else []
+    if not all(isinstance(p, list) and len(p) == 2 and all(isinstance(v, str) for v in p) for p in disabled):
+        raise PlanFileError(path, "robot.disabled_collision_pairs must be a list of [link, link] name pairs")
 
     segments = []
     for k, row in enumerate(_get(doc, "segments", list, path)):
@@ -279,6 +287,7 @@ def parse_plan(doc: Any, path: str | Path) -> Plan:
         controlled_axes=_get(doc, "robot.controlled_axes", str, path),
         locked_joints={str(k): float(v) for k, v in locked.items()},
         joint_limits=limits,
+        disabled_collision_pairs=tuple((a, b) for a, b in disabled),
         start=_array(doc, "start.joints", (n,), path),
         goal=_array(doc, "goal.position", (3,), path),
         tolerance=float(_get(doc, "goal.tolerance", (int, float), path)),

@@ -20,8 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .collision import Clearance, CollisionChecker
-from .compose import example_robot_urdf, mount_arm_on_box
+from .collision import Clearance, CollisionChecker, read_disabled_pairs
+from .compose import example_robot_srdf, example_robot_urdf, mount_arm_on_box
 from .exceptions import ModelError, ScenarioError
 from .model import FloatingArm, load_floating_arm
 from .momentum import check_free_axes_stay_still
@@ -131,7 +131,9 @@ class Problem:
             time_scaling=settings.time_scaling,
         )
         check_free_axes_stay_still(arm)
-        checker = CollisionChecker(arm)
+        srdf = scenario.srdf_path or (example_robot_srdf(scenario.arm) if scenario.arm else None)
+        self.disabled_collision_pairs = read_disabled_pairs(srdf) if srdf is not None else ()
+        checker = CollisionChecker(arm, self.disabled_collision_pairs)
         self.collision = checker if checker.pair_names else None
         if self.collision is not None:
             q_start = arm.configuration(start)
@@ -148,6 +150,14 @@ class Problem:
                 raise ScenarioError(
                     scenario.start_key,
                     f"the robot collides with itself at the start ({hit.pair[0]} and {hit.pair[1]} overlap by {-hit.distance:.3f} m)",
+                )
+            margin = settings.collision_margin
+            close = checker.clearance(q_start, below=margin) if settings.avoid_collisions else None
+            if close is not None:  # no path could keep the margin
+                raise ScenarioError(
+                    "planner.collision_margin",
+                    f"{margin} m is more than the start keeps ({close.pair[0]} and {close.pair[1]} are "
+                    f"{close.distance:.4f} m apart); lower it or move the start",
                 )
         self.start = start
         self.integrator = PathIntegrator(arm, start, options)
@@ -284,6 +294,7 @@ class Problem:
             controlled_axes=self.arm.controlled_axes,
             locked_joints=self.arm.locked_joints,
             joint_limits=np.column_stack([self.arm.lower, self.arm.upper]),
+            disabled_collision_pairs=self.disabled_collision_pairs,
             start=self.start,
             goal=self.goal,
             tolerance=self.tolerance,

@@ -23,7 +23,7 @@ else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
 _KEYS = {
-    "robot": {"urdf", "arm", "base", "end_effector", "controlled_axes", "joints", "joint_limits_deg"},
+    "robot": {"urdf", "arm", "base", "end_effector", "controlled_axes", "joints", "joint_limits_deg", "srdf"},
     "start": {"joints_deg", "joints"},
     "goal": {"position", "offset", "tolerance"},
     "planner": {
@@ -145,6 +145,8 @@ class Scenario:
         urdf_path: The robot URDF (base + arm, or the arm alone with ``base``), or None.
         arm: An example-robot-data robot name instead of ``urdf_path``.
         base: The satellite bus to mount the arm on, or None if the URDF has its base.
+        srdf_path: An SRDF whose ``disable_collisions`` pairs are not checked
+            (None: example-robot-data's own for ``arm``, else none).
         end_effector: End-effector frame name.
         controlled_axes: Base attitude axes held fixed.
         joints: Planned joints (None: every movable joint).
@@ -171,6 +173,7 @@ class Scenario:
     tolerance: float
     planner: PlannerSettings
     start_key: str = "start.joints"
+    srdf_path: Path | None = None
 
     def with_target(self, target: tuple[float, float, float]) -> Scenario:
         """The same scenario with ``goal.position`` replaced (and any offset dropped)."""
@@ -267,6 +270,7 @@ def _parse(path: Path, doc: dict) -> Scenario:
         raise ScenarioError("robot", "give exactly one of robot.urdf (a file) or robot.arm (an example-robot-data name)")
     arm_name = _check_string("robot.arm", robot["arm"]) if "arm" in robot else None
     urdf_path = None if arm_name else (path.parent / _check_string("robot.urdf", robot["urdf"])).resolve()
+    srdf_path = (path.parent / _check_string("robot.srdf", robot["srdf"])).resolve() if "srdf" in robot else None
     base = _parse_base(robot["base"]) if "base" in robot else None
     if arm_name is not None and base is None:
         raise ScenarioError("robot.base", "robot.arm needs a [robot.base] table (mass, size) to mount it on")
@@ -319,6 +323,7 @@ def _parse(path: Path, doc: dict) -> Scenario:
         joint_limits=limits,
         start=start_joints,
         start_key="start.joints_deg" if "joints_deg" in start else "start.joints",
+        srdf_path=srdf_path,
         goal_position=position,
         goal_offset=offset,
         tolerance=tolerance,

@@ -99,7 +99,7 @@ def _clearance_along(arm: FloatingArm, plan: Plan, max_checks: int | None) -> di
     only for the pairs that pass the screen, so the minimum is exact whenever
     it is below the resolution.
     """
-    checker = CollisionChecker(arm)
+    checker = CollisionChecker(arm, plan.disabled_collision_pairs)
     pairs = len(checker.pair_names)
     empty = {
         "collision_distance_min": None,

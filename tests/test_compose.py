@@ -101,26 +101,70 @@ def _path_clearance(problem: Problem, primitives, durations) -> float:
 
 
 def test_collision_margin_binds_the_planner(tmp_path):
-    """UR5 scenario: the unconstrained plan passes 13.52 mm from a self-collision (forearm and
-    wrist 2, below the start's 14.0 mm). Asking for 13.6 mm makes the planner find another path."""
+    """UR5 scenario: the unconstrained plan passes 29.37 mm from the bus (the start keeps
+    29.44 mm). Asking for 29.4 mm makes the planner find another path that keeps it."""
     from hdc_pin.planner import plan
 
     free = Problem.from_scenario(_variant(tmp_path, **{"max_evaluations = 20000": "max_evaluations = 5000\navoid_collisions = false"}))
     first = plan(free)
-    assert first.reached and _path_clearance(free, first.primitives, first.durations) < 0.0136
-    constrained = Problem.from_scenario(_variant(tmp_path, **{"max_evaluations = 20000": "max_evaluations = 5000\ncollision_margin = 0.0136"}))
+    assert first.reached and _path_clearance(free, first.primitives, first.durations) < 0.0294
+    constrained = Problem.from_scenario(_variant(tmp_path, **{"max_evaluations = 20000": "max_evaluations = 5000\ncollision_margin = 0.0294"}))
     second = plan(constrained)
     assert second.reached and second.primitives != first.primitives
-    assert _path_clearance(constrained, second.primitives, second.durations) >= 0.0136
+    assert _path_clearance(constrained, second.primitives, second.durations) >= 0.0294
     assert second.counts["collision_checks"] >= 1
 
 
 def test_best_plan_returned_without_reaching_is_collision_free(tmp_path):
-    """13.8 mm cannot be kept (the planner does not reach the goal with it in 500 evaluations);
-    the best plan it returns still keeps it: MADS's incumbent is collision-checked too."""
+    """With 29.4 mm and 300 evaluations the planner does not reach the goal; the best plan
+    it returns still keeps the margin: MADS's incumbent is collision-checked too."""
     from hdc_pin.planner import plan
 
-    problem = Problem.from_scenario(_variant(tmp_path, **{"max_evaluations = 20000": "max_evaluations = 500\ncollision_margin = 0.0138"}))
+    problem = Problem.from_scenario(_variant(tmp_path, **{"max_evaluations = 20000": "max_evaluations = 300\ncollision_margin = 0.0294"}))
     result = plan(problem)
     assert not result.reached
-    assert _path_clearance(problem, result.primitives, result.durations) >= 0.0138
+    assert _path_clearance(problem, result.primitives, result.durations) >= 0.0294
+
+
+def test_margin_the_start_does_not_keep_exit_2(tmp_path, capsys):
+    scenario = _variant(tmp_path, **{"max_evaluations = 20000": "max_evaluations = 20000\ncollision_margin = 0.05"})
+    assert main(["plan", str(scenario), "--out", str(tmp_path / "plan.json")]) == 2
+    err = capsys.readouterr().err
+    assert "planner.collision_margin: 0.05 m is more than the start keeps (satellite_0 and upper_arm_link_0" in err
+    assert not (tmp_path / "plan.json").exists()
+
+
+def test_srdf_pairs_are_not_checked(tmp_path, capsys):
+    """example-robot-data's UR5 SRDF disables 4 non-adjacent pairs (base_link-upper_arm,
+    forearm-wrist 2 and 3, wrist 1-wrist 3); a robot.srdf of one's own replaces it, and the
+    plan file carries the pairs to verify."""
+    from hdc_pin.collision import CollisionChecker
+
+    def links(problem):
+        return {frozenset(n.rsplit("_", 1)[0] for n in pair) for pair in problem.collision.pair_names}
+
+    default = Problem.from_scenario(UR5_SCENARIO)
+    assert len(CollisionChecker(default.arm).pair_names) - len(default.collision.pair_names) == 4
+    assert frozenset(("forearm_link", "wrist_2_link")) not in links(default)
+    assert frozenset(("satellite", "upper_arm_link")) in links(default)
+    srdf = tmp_path / "mine.srdf"
+    srdf.write_text('<robot name="ur5"><disable_collisions link1="satellite" link2="upper_arm_link" reason="mine"/></robot>')
+    scenario = _variant(tmp_path, **{'arm = "ur5"': f'arm = "ur5"\nsrdf = "{srdf}"'})
+    mine = Problem.from_scenario(scenario)
+    assert frozenset(("satellite", "upper_arm_link")) not in links(mine)
+    assert frozenset(("forearm_link", "wrist_2_link")) in links(mine)
+    out = tmp_path / "plan.json"
+    assert main(["simulate", str(scenario), "--segments", "1:0.2", "--out", str(out)]) == 0
+    assert json.loads(out.read_text())["robot"]["disabled_collision_pairs"] == [["satellite", "upper_arm_link"]]
+    capsys.readouterr()
+    assert main(["verify", str(out)]) == 0
+    assert json.loads(capsys.readouterr().out)["collision_pairs_checked"] == len(mine.collision.pair_names)
+
+
+def test_unreadable_srdf_exit_2(tmp_path, capsys):
+    srdf = tmp_path / "broken.srdf"
+    srdf.write_text("<robot><disable_collisions")
+    scenario = _variant(tmp_path, **{'arm = "ur5"': f'arm = "ur5"\nsrdf = "{srdf}"'})
+    assert main(["simulate", str(scenario), "--segments", "1:0.2", "--out", str(tmp_path / "p.json")]) == 2
+    err = capsys.readouterr().err
+    assert "cannot read the SRDF" in err and err.count("\n") == 1
