@@ -146,6 +146,11 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         )
         if result.stop == "unreachable":
             print("the goal is farther from the system's fixed centre of mass than the arm can reach")
+        elif status != "reached":
+            print(
+                "not every nearby point is reachable without reaction (README: 'What the reactionless set "
+                "allows'); try another start, more planner.segments, a larger planner.max_duration or budget"
+            )
         print("P:T = " + ",".join(f"{p}:{t:.4f}" for p, t in active))
         print(f"wrote {args.out}")
     return 0 if status == "reached" else 1

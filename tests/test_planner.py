@@ -62,7 +62,8 @@ def test_unreachable_target_exits_1_with_a_plan(tmp_path, capsys):
     assert doc["result"]["status"] == "not_reached" and doc["result"]["stop"] == "unreachable"
     assert doc["result"]["position_error"] > 10
     out2 = tmp_path / "plan2.json"
-    assert main(["plan", str(PAPER_SCENARIO), "--target", "5,0,0", "--max-evaluations", "200", "--out", str(out2), "--quiet"]) == 1
+    assert main(["plan", str(PAPER_SCENARIO), "--target", "5,0,0", "--max-evaluations", "200", "--out", str(out2)]) == 1
+    assert "not every nearby point is reachable without reaction" in capsys.readouterr().out
     doc = json.loads(out2.read_text())
     assert doc["result"]["status"] == "not_reached" and doc["result"]["evaluations"] <= 200
 
