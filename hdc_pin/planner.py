@@ -338,17 +338,19 @@ class _Planner:
         cuts that curve there and the next best node is tried.
         """
         checked = {code: 0 for code in scans}  # nodes known clear on each curve
-        while True:
-            code, k = min(((code, int(np.argmin(d))) for code, (_, d) in scans.items()), key=lambda ck: scans[ck[0]][1][ck[1]], default=(None, 0))
-            if code is None or not scans[code][1][k] < bound:
-                return None
+        while scans:
+            nearest = {code: int(np.argmin(distance)) for code, (_, distance) in scans.items()}
+            code = min(nearest, key=lambda c: scans[c][1][nearest[c]])
             scan, distance = scans[code]
+            k = nearest[code]
+            if not distance[k] < bound:
+                return None
             hit = next((i for i in range(checked[code] + 1, k + 1) if self.problem.collides(scan.joints[i])), None)
             if hit is None:
-                checked[code] = k
                 return float(distance[k]), code, float(scan.tau[k]), scan.joints[k]
-            distance[hit:] = np.inf
+            distance[hit:] = np.inf  # the curve is cut at its first collision
             checked[code] = hit - 1
+        return None
 
     # -- search: the finishing step (tangent basis, non-negative least squares) ---------------
 

@@ -157,3 +157,22 @@ def test_polish_continues_through_a_reversal(paper_problem):
     polished = planner.polish((1, 2, *[0] * (h - 2)), np.array([0.05, 0.55, *[0.0] * (h - 2)]))
     assert polished is not None and polished[0][0] == -1
     assert planner.evaluate(*polished).error <= planner.target  # the polish stops at the target
+
+
+def test_greedy_node_choice_skips_colliding_curves(paper_problem, monkeypatch):
+    """The nearest node behind a collision on its curve is dropped; the next best clear one wins."""
+    from types import SimpleNamespace
+
+    planner = _Planner(paper_problem, PlannerOptions())
+    monkeypatch.setattr(planner.problem, "collides", lambda joints: joints[0] > 0.5)
+
+    def scan(first_joint, distance):
+        joints = np.zeros((len(first_joint), 3))
+        joints[:, 0] = first_joint
+        return SimpleNamespace(joints=joints, tau=np.arange(len(first_joint), dtype=float)), np.array(distance)
+
+    scans = {1: scan([0, 0.2, 0.4, 0.6, 0.8], [np.inf, 0.5, 0.4, 0.3, 0.1]), 2: scan([0, 0.1, 0.2], [np.inf, 0.35, 0.45])}
+    distance, code, tau, _ = planner._closest_clear_node(scans, bound=1.0)
+    assert (code, tau, distance) == (2, 1.0, 0.35)
+    assert planner._closest_clear_node({1: scan([0, 0.6], [np.inf, 0.1])}, bound=1.0) is None
+    assert planner._closest_clear_node({2: scan([0, 0.1], [np.inf, 0.35])}, bound=0.3) is None
