@@ -149,7 +149,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         elif status != "reached":
             print(
                 "not every nearby point is reachable without reaction (README: 'What the reactionless set "
-                "allows'); try another start, more planner.segments, a larger planner.max_duration or budget"
+                "allows'); try another start or a larger planner.max_evaluations"
             )
         print("P:T = " + ",".join(f"{p}:{t:.4f}" for p, t in active))
         print(f"wrote {args.out}")
