@@ -177,8 +177,10 @@ def run_rns_control(
     integrator = problem.integrator
     lower, upper = arm.lower, arm.upper
     bounded = np.isfinite(lower) & np.isfinite(upper)  # continuous joints have neither
-    middle = np.where(bounded, 0.5 * (np.where(bounded, lower, 0.0) + np.where(bounded, upper, 0.0)), 0.0)
-    span = np.where(bounded, np.where(bounded, upper, 1.0) - np.where(bounded, lower, 0.0), np.inf)
+    middle = np.zeros(arm.n)
+    middle[bounded] = 0.5 * (lower[bounded] + upper[bounded])
+    span = np.full(arm.n, np.inf)
+    span[bounded] = upper[bounded] - lower[bounded]
     start = time.perf_counter()
 
     def rate(phi: np.ndarray) -> np.ndarray:

@@ -101,12 +101,13 @@ class CollisionChecker:
         skip = {frozenset(pair) for pair in disabled}
         objects = self.geometry.geometryObjects
         link = [model.frames[o.parentFrame].name for o in objects]
+        chain = [_ancestors(model, o.parentJoint) for o in objects]
         for i in range(len(objects)):
             for j in range(i + 1, len(objects)):
                 a, b = objects[i].parentJoint, objects[j].parentJoint
                 if a == b or model.parents[a] == b or model.parents[b] == a:
                     continue
-                if not (_ancestors(model, a) ^ _ancestors(model, b)) & planned:
+                if not (chain[i] ^ chain[j]) & planned:
                     continue  # rigidly attached to each other
                 if frozenset((link[i], link[j])) in skip:
                     continue

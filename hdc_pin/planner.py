@@ -201,11 +201,11 @@ class _Planner:
             # points that would improve the best one, in blackbox() on those that would
             # improve MADS's incumbent, and on the final answer.
             found = self.check_collision(key)
-        if self.feasible(found) and found.error < self.best_error:
-            self.best_error = found.error
-            self.history.append((self.evaluations, found.error))
-            if self.progress is not None:
-                self.progress(self.evaluations, found.error, time.perf_counter() - self.start_time)
+            if self.feasible(found):
+                self.best_error = found.error
+                self.history.append((self.evaluations, found.error))
+                if self.progress is not None:
+                    self.progress(self.evaluations, found.error, time.perf_counter() - self.start_time)
         return found
 
     def check_collision(self, key: tuple) -> Evaluation:

@@ -247,14 +247,13 @@ class Problem:
         pair)`` there; None when the path is clear, or when the model has no
         collision pairs or ``planner.avoid_collisions`` is false.
         """
-        settings = self.scenario.planner
-        if self.collision is None or not settings.avoid_collisions:
+        if not self.avoids_collisions:
             return None
         if self._coarse is None:
             self._coarse = PathIntegrator(self.arm, self.start, replace(self.integrator.options, sample_spacing=0.05))
         segments = self.to_segments(primitives, durations)
         q = self.arm.q_reference.copy()
-        margin = settings.collision_margin
+        margin = self.scenario.planner.collision_margin
         # A coarse pass first (most colliding paths show there, at a fifth of the cost),
         # then the dense one, which alone decides that a path is clear.
         for integrator in (self._coarse, self.integrator):
@@ -265,12 +264,16 @@ class Problem:
                     return float(path.time[k]), self.collision.clearance(q, below=margin)
         return None
 
+    @property
+    def avoids_collisions(self) -> bool:
+        """The planner checks collisions: the model has checked pairs and ``planner.avoid_collisions``."""
+        return self.collision is not None and self.scenario.planner.avoid_collisions
+
     def collides(self, joints: np.ndarray) -> bool:
         """True if joint values ``joints`` (n,) bring two checked bodies closer than the margin."""
-        settings = self.scenario.planner
-        if self.collision is None or not settings.avoid_collisions:
+        if not self.avoids_collisions:
             return False
-        return self.collision.collides(self.arm.configuration(joints), settings.collision_margin)
+        return self.collision.collides(self.arm.configuration(joints), self.scenario.planner.collision_margin)
 
     def trajectory(self, primitives: Sequence[int], durations: Sequence[float]) -> Trajectory:
         """Dense samples of ``(P, T)`` for the plan file."""

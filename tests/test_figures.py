@@ -26,8 +26,8 @@ from hdc_pin.planfile import load_plan
 from hdc_pin.rollout import PathIntegrator
 from hdc_pin.verify import arm_of_plan
 
-ROOT = Path(__file__).resolve().parent.parent
-PAPER_SCENARIO = ROOT / "scenarios" / "paper_planar3.toml"
+from conftest import ROOT
+
 
 #: Smallest figure width [px]: readable labels at the default 150 dpi need at least this.
 MIN_WIDTH = 800

@@ -40,8 +40,8 @@ from hdc_pin.viz import (
     write_replay_html,
 )
 
-ROOT = Path(__file__).resolve().parent.parent
-PAPER_SCENARIO = ROOT / "scenarios" / "paper_planar3.toml"
+from conftest import ROOT
+
 CHROMIUM = shutil.which("chromium") or ("/usr/bin/chromium" if os.path.exists("/usr/bin/chromium") else None)
 #: Seconds any network step (HTTP fetch, server start, Chromium run) may take before the test fails.
 TIMEOUT = 30.0
