@@ -229,23 +229,74 @@ def _chromium_command(html: Path, png: Path, profile: Path) -> list[str]:
     ]
 
 
+#: Real seconds one Chromium run may take. Measured here: 2-6 s alone, 4-12 s for three in
+#: parallel with both cores loaded.
+SCREENSHOT_SECONDS = 45.0
+#: Headless Chromium sometimes never exits: a known intermittent hang of ``--screenshot`` with
+#: ``--virtual-time-budget`` (here: once in CI, and 2 of 91 runs by hand, both before the PNG
+#: was written). Such a run is killed and started again, this many times in all.
+SCREENSHOT_ATTEMPTS = 3
+
+
+def _start_chromium(html: Path, png: Path, profile: Path) -> subprocess.Popen:
+    png.unlink(missing_ok=True)
+    # stderr to a file, not a pipe: an undrained pipe can block Chromium. Own process group:
+    # a kill reaches the GPU and renderer children too.
+    with open(profile.with_suffix(".log"), "wb") as log:
+        return subprocess.Popen(
+            _chromium_command(html, png, profile), stdout=subprocess.DEVNULL, stderr=log, start_new_session=True
+        )
+
+
+def _stop_chromium(proc: subprocess.Popen, profile: Path) -> str:
+    """Kill the run's whole process group (if still there) and return its stderr."""
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
+    proc.wait()
+    return profile.with_suffix(".log").read_text(errors="replace")
+
+
+def _read_png(png: Path) -> np.ndarray | None:
+    try:
+        with Image.open(png) as image:
+            return np.asarray(image.convert("RGB")).astype(int)
+    except (OSError, SyntaxError):  # not written, or written partly
+        return None
+
+
 def _screenshots(pages: dict[str, Path], folder: Path) -> dict[str, np.ndarray]:
-    """Screenshots (768, 1024, 3) of local pages, taken in parallel by headless Chromium."""
-    procs = {}
-    for name, html in pages.items():
-        png = folder / f"{name}.png"
-        cmd = _chromium_command(html, png, folder / f"profile_{name}")
-        procs[name] = (subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE), png)
-    shots = {}
-    for name, (proc, png) in procs.items():
-        try:
-            _, err = proc.communicate(timeout=2 * TIMEOUT)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.communicate()
-            pytest.fail(f"chromium did not finish the screenshot of {name} in {2 * TIMEOUT:g} s")
-        assert png.is_file(), f"no screenshot of {name}: {err.decode(errors='replace')[-500:]}"
-        shots[name] = np.asarray(Image.open(png).convert("RGB")).astype(int)
+    """Screenshots (768, 1024, 3) of local pages, taken in parallel by headless Chromium.
+
+    A run that does not exit within ``SCREENSHOT_SECONDS`` is killed; its PNG is used if it
+    was written whole, else the page is tried again (``SCREENSHOT_ATTEMPTS`` in all).
+    """
+    shots: dict[str, np.ndarray] = {}
+    errors: dict[str, str] = {}
+    for attempt in range(1, SCREENSHOT_ATTEMPTS + 1):
+        todo = [name for name in pages if name not in shots]
+        if not todo:
+            break
+        profiles = {name: folder / f"profile_{name}_{attempt}" for name in todo}
+        procs = {name: _start_chromium(pages[name], folder / f"{name}.png", profiles[name]) for name in todo}
+        deadline = time.monotonic() + SCREENSHOT_SECONDS
+        for name, proc in procs.items():
+            try:
+                proc.wait(timeout=max(deadline - time.monotonic(), 0.0))
+                hung = False
+            except subprocess.TimeoutExpired:
+                hung = True
+            err = _stop_chromium(proc, profiles[name])
+            shot = _read_png(folder / f"{name}.png")
+            if shot is not None:
+                shots[name] = shot
+            elif not hung:  # exited without a screenshot: a real failure, not a hang
+                pytest.fail(f"no screenshot of {name}: {err[-500:]}")
+            else:
+                errors[name] = f"attempt {attempt}: no exit and no screenshot in {SCREENSHOT_SECONDS:g} s"
+    missing = [name for name in pages if name not in shots]
+    assert not missing, f"chromium gave no screenshot of {missing}: {errors}"
     return shots
 
 
