@@ -219,6 +219,9 @@ class MadsOptions:
             neighbour triggers an extended poll when
             ``f(y) < f(p) + xi`` and ``h(y) < h(p) + xi``.  0 or ``-inf``
             disables the extended poll.
+        extended_poll_limit: Largest number of triggered neighbours polled
+            from per iteration, the best (lowest ``f``, then ``h``) first;
+            None polls from all (as in the MV-MADS papers).
         opportunistic: Stop each step at the first success (improvement of
             the primary incumbent).
         n_plus_1: Use n+1 poll directions instead of 2n.
@@ -231,6 +234,7 @@ class MadsOptions:
     initial_frame_size: float | Sequence[float] | None = None
     target_objective: float | None = None
     extended_poll_trigger: float = 0.1
+    extended_poll_limit: int | None = None
     opportunistic: bool = True
     n_plus_1: bool = False
     seed: int = 0
@@ -279,6 +283,13 @@ class MadsOptions:
             raise ValueError(
                 "extended_poll_trigger must be a number (not NaN), "
                 f"got {self.extended_poll_trigger!r}"
+            )
+        if self.extended_poll_limit is not None and (
+            not _is_int(self.extended_poll_limit) or self.extended_poll_limit < 1
+        ):
+            raise ValueError(
+                "extended_poll_limit must be None or a positive integer, "
+                f"got {self.extended_poll_limit!r}"
             )
         if not isinstance(self.opportunistic, bool):
             raise ValueError(f"opportunistic must be a bool, got {self.opportunistic!r}")
@@ -886,7 +897,7 @@ class _Solver:
             if y.accepted and y.f < centre.f + xi and y.h < centre.h + xi
         ]
         triggered.sort(key=lambda p: (p.f, p.h))
-        for y in triggered:
+        for y in triggered[: self.options.extended_poll_limit]:
             self.extended_polls += 1
             if self._extended_poll_from(it, y) and self.options.opportunistic:
                 return

@@ -35,8 +35,20 @@ structure of the problem: every primitive's path is a curve, cheap to scan.
    the primitives whose end-effector tangents ``J* qdot^a`` reach the goal
    by non-negative least squares (a first-order step with well-spread
    directions, where greedy choices all point the same way), then polished.
-4. *Restarts*: when none of these helps, the greedy construction again from the
-   start, its first slot forced to each signed primitive in turn.
+4. *Restarts*: when none of these helps, from the start again, each polished
+   and finished: the greedy construction with its first slot forced to each
+   signed primitive in turn, alternated with random sequences of 1-3
+   primitives (durations 0.1-2 s) so that each kind gets half of the
+   restarts' evaluations. A search step runs restarts until one beats the
+   incumbent or the restarts have used ``restart_share`` (half) of all
+   evaluations so far, a budget share like NOMAD's VNS search trigger.
+
+The search step tries these ideas in turn within one MADS iteration; MADS
+stops at the first candidate that improves its incumbent. MADS's extended
+poll is limited to the 8 best triggered neighbours per iteration
+(``extended_poll_limit``): on a stalled incumbent nearly every neighbour
+triggers it (``f(y) < f(x) + xi``) and, unlimited, it took 3910 of a 5000
+evaluation budget in 3 iterations, leaving the restarts nothing.
 
 Evaluations are counted honestly: every rollout of a sequence counts one,
 and so does every curve scan (it costs about as much as one rollout).
@@ -73,11 +85,15 @@ class PlannerOptions:
         target_fraction: Stop when the error is below this fraction of the
             goal tolerance (margin for the dense re-rollout of the plan).
         limit_margin: Required distance to the joint limits at the RK4 nodes [rad].
-        greedy: Use the greedy construction in the search step.
+        greedy: Use the greedy construction and the restarts in the search step.
         polish: Use the Levenberg-Marquardt polish in the search step.
         polish_iterations: Largest number of LM steps per polish.
         finite_difference: Step of the finite-difference Jacobian [s].
         extended_poll_trigger: MV-MADS's xi [m].
+        extended_poll_limit: MADS's extended polls per iteration (None: all).
+        restart_share: Largest fraction of all evaluations so far that the
+            search step's restarts may have used when it starts another one
+            (at least one restart runs per search step).
     """
 
     seed: int = 0
@@ -89,6 +105,8 @@ class PlannerOptions:
     polish_iterations: int = 20
     finite_difference: float = 1e-6
     extended_poll_trigger: float = 0.05
+    extended_poll_limit: int | None = 8
+    restart_share: float = 0.5
 
     def __post_init__(self) -> None:
         if self.max_evaluations < 1:
@@ -97,6 +115,8 @@ class PlannerOptions:
             raise ValueError("target_fraction must be in (0, 1]")
         if self.limit_margin < 0:
             raise ValueError("limit_margin must be >= 0")
+        if not 0 <= self.restart_share <= 1:
+            raise ValueError("restart_share must be in [0, 1]")
 
 
 @dataclass(frozen=True, eq=False)
@@ -152,6 +172,9 @@ class _Planner:
     scans: int = 0
     polish_rollouts: int = 0
     collision_checks: int = 0
+    restart_evaluations: int = 0  # of both kinds of restarts
+    random_restart_evaluations: int = 0
+    random_restarts: int = 0
     polished: set = field(default_factory=set)
     extended: set = field(default_factory=set)
     best_error: float = math.inf
@@ -484,6 +507,12 @@ class _Planner:
     # -- the search step MADS calls once per iteration --------------------------------------
 
     def search(self, state: SearchState) -> Iterator[tuple[tuple, np.ndarray]]:
+        """The candidates of one search step, cheapest idea first.
+
+        MADS evaluates them in order and stops at the first that improves its
+        incumbent (the generator is not resumed), so each later idea runs only
+        if the earlier ones did not succeed.
+        """
         c, x = state.categorical, state.continuous
         try:
             if state.iteration == 0:
@@ -497,16 +526,14 @@ class _Planner:
                     built = self.greedy(c, x, first_slot=0) if self.options.greedy else None
                     if built is not None:
                         candidates.append(self._improve(*built))
-                if candidates:  # the better first: MADS stops at the first improvement
-                    yield from sorted(candidates, key=lambda p: self._merit(*p))
-                    return
+                # The better first: MADS stops at the first improvement.
+                yield from sorted(candidates, key=lambda p: self._merit(*p))
             key = self._key(c, x)
             if self.options.polish and key not in self.polished:
                 self.polished.add(key)
                 polished = self.polish(c, x)
                 if polished is not None:
                     yield polished
-                    return
             if self.options.greedy and state.objective > self.target:
                 last_active = max((i for i, code in enumerate(c) if code != 0), default=-1)
                 if last_active + 1 < self.h and key not in self.extended:
@@ -514,18 +541,72 @@ class _Planner:
                     finished = self.finish(c, x) if self.options.polish else None
                     if finished is not None:
                         yield finished
-                        return
                     built = self.greedy(c, x, first_slot=last_active + 1)
                     if built is not None:
                         yield self._improve(*built)
-                        return
-                while self.restarts:  # diversify: greedy forced to start with another primitive
-                    built = self.greedy(self.problem.initial_primitives, x, first_slot=0, forced=self.restarts.pop(0))
-                    if built is not None:
-                        yield self._improve(*built)
-                        return
+                yield from self._restarts(state)
         except _Budget:
             return
+
+    # -- search: restarts -----------------------------------------------------------------
+
+    def _restarts(self, state: SearchState) -> Iterator[tuple[tuple, np.ndarray]]:
+        """Restarts until one beats the incumbent or they have used ``restart_share`` of the evaluations.
+
+        At least one runs per search step. Yields the improving point, else the
+        best restart of this step (MADS evaluates it; it costs nothing more).
+        """
+        best, best_merit = None, (True, math.inf)
+        while True:
+            before = self.evaluations
+            try:
+                point = self._restart(state.continuous, state.rng)
+            finally:
+                self.restart_evaluations += self.evaluations - before
+            if point is not None:
+                e = self.evaluate(*point)
+                if self.feasible(e) and (state.violation > 0 or e.error < state.objective):
+                    yield point
+                    return
+                merit = self._merit(*point)
+                if merit < best_merit:
+                    best, best_merit = point, merit
+            if self.restart_evaluations >= self.options.restart_share * self.evaluations:
+                break
+        if best is not None:
+            yield best
+
+    def _restart(self, x: np.ndarray, rng: np.random.Generator) -> tuple[tuple, np.ndarray] | None:
+        """One restart from the start, improved (polish, finish); None if it gives nothing feasible.
+
+        Two kinds, alternated so that each gets half of the restarts' evaluations:
+        the greedy construction with its first slot forced to each signed
+        primitive in turn (a few hundred evaluations each on a 6-DOF arm), and
+        random sequences of 1-3 primitives with durations in [0.1, 2] s (tens
+        of evaluations each; seeded by MADS's generator). ``x`` is the
+        incumbent's ``T``, the template the greedy construction overwrites.
+        """
+        greedy_evaluations = self.restart_evaluations - self.random_restart_evaluations
+        if self.restarts and greedy_evaluations <= self.random_restart_evaluations:
+            built = self.greedy(self.problem.initial_primitives, x, first_slot=0, forced=self.restarts.pop(0))
+            return None if built is None else self._improve(*built)
+        before = self.evaluations
+        try:
+            return self._random_restart(rng)
+        finally:
+            self.random_restart_evaluations += self.evaluations - before
+
+    def _random_restart(self, rng: np.random.Generator) -> tuple[tuple, np.ndarray] | None:
+        """A random sequence of 1-3 primitives from the start, improved; None if infeasible."""
+        self.random_restarts += 1
+        moving = [code for code in self.codes if code != 0]
+        k = int(rng.integers(1, min(3, self.h) + 1))
+        c = [int(code) for code in rng.choice(moving, size=k)] + [0] * (self.h - k)
+        durations = np.zeros(self.h)
+        durations[:k] = rng.uniform(0.1, min(2.0, self.problem.max_duration), size=k)
+        if not self.feasible(self.evaluate(c, durations)):
+            return None
+        return self._improve(tuple(c), durations)
 
 
 def plan(
@@ -579,6 +660,7 @@ def plan(
             max_evaluations=options.max_evaluations,
             target_objective=planner.target,
             extended_poll_trigger=options.extended_poll_trigger,
+            extended_poll_limit=options.extended_poll_limit,
             seed=options.seed,
             min_frame_size=1e-9,
         ),
@@ -614,6 +696,8 @@ def _result(planner: _Planner, mads: MadsResult | None, c: tuple, x: np.ndarray,
             "scans": planner.scans,
             "polish_rollouts": planner.polish_rollouts,
             "collision_checks": planner.collision_checks,
+            "restart_evaluations": planner.restart_evaluations,
+            "random_restarts": planner.random_restarts,
             "mads_evaluations": 0 if mads is None else mads.evaluations,
             "mads_iterations": 0 if mads is None else mads.iterations,
             **({} if mads is None else {f"mads_{k}": v for k, v in mads.counts.items()}),

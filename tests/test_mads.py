@@ -111,9 +111,12 @@ def test_bounded_quadratic_optimum_on_bound(n_plus_1):
     assert result.continuous[0] == 1.0
 
 
-def test_integer_wall_needs_extended_poll():
+@pytest.mark.parametrize("limit", [None, 1])
+def test_integer_wall_needs_extended_poll(limit):
     problem = problems.integer_wall()
-    result, counter = solve(problem)
+    result, counter = solve(problem, extended_poll_limit=limit)
+    if limit is not None:  # at most `limit` extended polls per iteration
+        assert result.counts["extended_polls"] <= limit * result.iterations
     # Quadratic around the optimum, final frame 1e-6 * scale (scale = 1):
     # f to 1e-8 and x to 1e-4 (observed 3e-14 and 2e-6 over 30 seeds).
     assert_optimum(result, problem, f_tol=1e-8, x_tol=1e-4)
@@ -419,6 +422,8 @@ def test_fixed_variable_is_not_moved():
         {"initial_frame_size": "large"},
         {"target_objective": math.nan},
         {"extended_poll_trigger": math.nan},
+        {"extended_poll_limit": 0},
+        {"extended_poll_limit": 2.5},
         {"opportunistic": "yes"},
         {"n_plus_1": 1},
         {"seed": -1},

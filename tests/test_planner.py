@@ -176,3 +176,34 @@ def test_greedy_node_choice_skips_colliding_curves(paper_problem, monkeypatch):
     assert (code, tau, distance) == (2, 1.0, 0.35)
     assert planner._closest_clear_node({1: scan([0, 0.6], [np.inf, 0.1])}, bound=1.0) is None
     assert planner._closest_clear_node({2: scan([0, 0.1], [np.inf, 0.35])}, bound=0.3) is None
+
+
+def test_restarts_keep_to_their_share_of_the_budget():
+    """An unreachable goal inside the crude bound: restarts run, within restart_share of the budget."""
+    far = Problem.from_scenario(PAPER_SCENARIO, target=[5.0, 0.0, 0.0])
+    used = {}
+    for share in (0.2, 0.5):
+        result = plan(far, seed=3, max_evaluations=2000, options=PlannerOptions(restart_share=share))
+        assert result.evaluations <= 2000 and not result.reached
+        used[share] = result.counts["restart_evaluations"]
+        assert result.counts["random_restarts"] > 0
+        # The share is checked before each restart, so the last one may overshoot by its own
+        # cost (measured: 85 and 18 evaluations; a planar restart costs at most about 150).
+        assert used[share] <= share * 2000 + 150, used
+    assert used[0.5] > used[0.2]
+    with pytest.raises(ValueError, match="restart_share"):
+        PlannerOptions(restart_share=1.5)
+
+
+def test_random_restarts_reach_a_target_the_structured_search_misses():
+    """Kinova random target 10 (seed 0): the greedy, finishing and polish steps stall at 4.3 mm
+    (a stationary point of the durations) and MADS's extended poll then took the whole budget;
+    the restarts, given their share, reach it (measured: 573 evaluations, 2 random restarts)."""
+    scenario = ROOT / "scenarios" / "kinova_satellite.toml"
+    goal = random_reachable_targets(Problem.from_scenario(scenario), 11, seed=0)[10]
+    problem = Problem.from_scenario(scenario, target=goal)
+    result = plan(problem, seed=0, max_evaluations=5000)
+    assert result.reached and result.error <= 1e-3, (result.error, result.counts)
+    assert result.counts["random_restarts"] >= 1
+    again = plan(problem, seed=0, max_evaluations=5000)  # random restarts are seeded too
+    assert again.primitives == result.primitives and again.durations == result.durations
