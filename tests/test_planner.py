@@ -188,8 +188,9 @@ def test_restarts_keep_to_their_share_of_the_budget():
         used[share] = result.counts["restart_evaluations"]
         assert result.counts["random_restarts"] > 0
         # The share is checked before each restart, so the last one may overshoot by its own
-        # cost (measured: 85 and 18 evaluations; a planar restart costs at most about 150).
-        assert used[share] <= share * 2000 + 150, used
+        # cost (measured: 399 and 956 restart evaluations of 2000; a planar restart costs at
+        # most about 150).
+        assert used[share] <= share * result.evaluations + 150, used
     assert used[0.5] > used[0.2]
     with pytest.raises(ValueError, match="restart_share"):
         PlannerOptions(restart_share=1.5)
