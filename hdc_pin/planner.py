@@ -571,7 +571,8 @@ class _Planner:
                 merit = self._merit(*point)
                 if merit < best_merit:
                     best, best_merit = point, merit
-            if self.restart_evaluations >= self.options.restart_share * self.evaluations:
+            spent_nothing = self.evaluations == before  # nothing left to try
+            if spent_nothing or self.restart_evaluations >= self.options.restart_share * self.evaluations:
                 break
         if best is not None:
             yield best
@@ -598,8 +599,10 @@ class _Planner:
 
     def _random_restart(self, rng: np.random.Generator) -> tuple[tuple, np.ndarray] | None:
         """A random sequence of 1-3 primitives from the start, improved; None if infeasible."""
-        self.random_restarts += 1
         moving = [code for code in self.codes if code != 0]
+        if not moving:
+            return None
+        self.random_restarts += 1
         k = int(rng.integers(1, min(3, self.h) + 1))
         c = [int(code) for code in rng.choice(moving, size=k)] + [0] * (self.h - k)
         durations = np.zeros(self.h)
