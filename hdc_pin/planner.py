@@ -172,7 +172,7 @@ class _Planner:
     scans: int = 0
     polish_rollouts: int = 0
     collision_checks: int = 0
-    restart_evaluations: int = 0  # of both kinds of restarts
+    greedy_restart_evaluations: int = 0
     random_restart_evaluations: int = 0
     random_restarts: int = 0
     polished: set = field(default_factory=set)
@@ -200,6 +200,11 @@ class _Planner:
     @property
     def evaluations(self) -> int:
         return self.rollouts + self.scans
+
+    @property
+    def restart_evaluations(self) -> int:
+        """Evaluations spent by both kinds of restarts."""
+        return self.greedy_restart_evaluations + self.random_restart_evaluations
 
     def _spend(self, count: int = 1) -> None:
         if self.evaluations + count > self.options.max_evaluations:
@@ -559,16 +564,13 @@ class _Planner:
         best, best_merit = None, (True, math.inf)
         while True:
             before = self.evaluations
-            try:
-                point = self._restart(state.continuous, state.rng)
-            finally:
-                self.restart_evaluations += self.evaluations - before
+            point = self._restart(state.continuous, state.rng)
             if point is not None:
                 e = self.evaluate(*point)
                 if self.feasible(e) and (state.violation > 0 or e.error < state.objective):
                     yield point
                     return
-                merit = self._merit(*point)
+                merit = (not self.feasible(e), e.error)  # as _merit
                 if merit < best_merit:
                     best, best_merit = point, merit
             spent_nothing = self.evaluations == before  # nothing left to try
@@ -587,15 +589,18 @@ class _Planner:
         of evaluations each; seeded by MADS's generator). ``x`` is the
         incumbent's ``T``, the template the greedy construction overwrites.
         """
-        greedy_evaluations = self.restart_evaluations - self.random_restart_evaluations
-        if self.restarts and greedy_evaluations <= self.random_restart_evaluations:
-            built = self.greedy(self.problem.initial_primitives, x, first_slot=0, forced=self.restarts.pop(0))
-            return None if built is None else self._improve(*built)
+        greedy = bool(self.restarts) and self.greedy_restart_evaluations <= self.random_restart_evaluations
         before = self.evaluations
         try:
-            return self._random_restart(rng)
-        finally:
-            self.random_restart_evaluations += self.evaluations - before
+            if not greedy:
+                return self._random_restart(rng)
+            built = self.greedy(self.problem.initial_primitives, x, first_slot=0, forced=self.restarts.pop(0))
+            return None if built is None else self._improve(*built)
+        finally:  # counted even when the budget runs out inside
+            if greedy:
+                self.greedy_restart_evaluations += self.evaluations - before
+            else:
+                self.random_restart_evaluations += self.evaluations - before
 
     def _random_restart(self, rng: np.random.Generator) -> tuple[tuple, np.ndarray] | None:
         """A random sequence of 1-3 primitives from the start, improved; None if infeasible."""
