@@ -61,9 +61,9 @@ def run_hdc(problem: Problem, seed: int, budget: int) -> RunOutcome:
 class _Tracker:
     """Counts evaluations and remembers when the goal was first reached."""
 
-    def __init__(self, problem: Problem, limit_margin: float = 0.005) -> None:
+    def __init__(self, problem: Problem) -> None:
         self.problem = problem
-        self.limit_margin = limit_margin
+        self.limit_margin = problem.task.planner.limit_margin
         self.evaluations = 0
         self.best = math.inf
         self.reached_at: tuple[int, float] | None = None
@@ -119,7 +119,7 @@ def run_nomad(problem: Problem, seed: int, budget: int) -> RunOutcome:
             point.setBBO(b"1e20 1e20")
             return 1
         e, _ = tracker.evaluate(primitives, x[h:])
-        g_limit = 0.005 - e.margin if e.singular is None else 1e20
+        g_limit = problem.task.planner.limit_margin - e.margin if e.singular is None else 1e20
         f = e.error if math.isfinite(e.error) else 1e20
         point.setBBO(f"{f:.17g} {g_limit:.17g}".encode())
         return 1
@@ -158,7 +158,7 @@ def run_random_search(problem: Problem, seed: int, budget: int) -> RunOutcome:
 def run_rns_control(
     problem: Problem,
     seed: int = 0,
-    budget: int = 20000,
+    budget: int | None = None,
     *,
     dt: float = 0.02,
     gain: float = 1.0,
@@ -170,6 +170,7 @@ def run_rns_control(
     is unused (the controller is deterministic); it keeps the runner signature.
     """
     del seed
+    budget = problem.task.planner.max_evaluations if budget is None else budget
     arm = problem.arm
     model, data = arm.model, arm.create_data()
     rows = [r - 3 for r in arm.controlled_rows]

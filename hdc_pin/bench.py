@@ -19,7 +19,8 @@ import pinocchio as pin
 
 from .compose import example_robot_urdf, mount_arm_on_box
 from .model import FloatingArm, load_floating_arm
-from .rollout import PathIntegrator, RolloutOptions, Segment
+from .options import RolloutOptions
+from .rollout import PathIntegrator, Segment
 
 _MODELS = Path(__file__).resolve().parent.parent / "models"
 
@@ -73,7 +74,7 @@ def bench_arm(name: str, arm: FloatingArm, start: np.ndarray, repeat: int = 5) -
     per_evaluate = _best_time(lambda: integrator.end_state(segments), 200, repeat)
 
     # Integration error at the default step against a 20x finer reference.
-    fine = PathIntegrator(arm, start, RolloutOptions(max_step=integrator.options.max_step / 20))
+    fine = PathIntegrator(arm, start, RolloutOptions(step=integrator.options.step / 20))
     reference = fine.end_state(segments)
     error = float(np.abs(end.joints - reference.joints).max())
     arc = sum(s.duration for s in segments)
@@ -91,7 +92,7 @@ def bench_arm(name: str, arm: FloatingArm, start: np.ndarray, repeat: int = 5) -
         "evaluate_in_bare_calls": per_evaluate / bare,
         "evaluate_per_rate_evaluation_ratio": per_evaluate / end.rate_evaluations / bare,
         "evaluate_share_in_centroidal_map": end.rate_evaluations * bare / per_evaluate,
-        "step_rad": integrator.options.max_step,
+        "step_rad": integrator.options.step,
         "end_error_per_rad": error / arc,
         "singular": end.singular,
     }
@@ -186,7 +187,7 @@ def bench_planner(
     *,
     seeds: int = 5,
     targets: int = 50,
-    budget: int = 20000,
+    budget: int | None = None,
     baseline_targets: int = 10,
     baseline_budget: int = 2000,
     methods: tuple[str, ...] = PLANNER_METHODS,
@@ -195,17 +196,19 @@ def bench_planner(
     """Success, evaluations and time of the planner and its baselines.
 
     Rows: the scenario itself over ``seeds`` seeds, and ``targets`` random
-    reachable targets (seed 0 each). NOMAD and random search cost seconds per
-    run at NOMAD's ~30 ms of own overhead per evaluation and random search's
-    full budget when it fails, so they run on the first ``baseline_targets``
+    reachable targets (seed 0 each). NOMAD and random search are slow per
+    run (NOMAD's own overhead per evaluation, random search's full budget
+    when it fails; README), so they run on the first ``baseline_targets``
     targets with ``baseline_budget`` evaluations; a run that does not reach
-    the goal counts its whole budget.
+    the goal counts its whole budget. ``budget`` None: the scenario's
+    ``planner.max_evaluations``.
     """
     from .baselines import nomad_available
     from .problem import Problem
 
     scenario = Path(scenario) if scenario is not None else _MODELS.parent / "scenarios" / "paper_planar3.toml"
     problem = Problem.from_scenario(scenario)
+    budget = problem.task.planner.max_evaluations if budget is None else budget
     chosen = [m for m in methods if m != "nomad" or nomad_available()]
     rows = []
     goals = random_reachable_targets(problem, targets, seed=0)
@@ -219,7 +222,7 @@ def bench_planner(
         if progress:
             progress(rows[-1])
         count = min(baseline_targets, targets) if slow else targets
-        outcomes = [run(Problem.from_scenario(scenario, target=g), 0, case_budget) for g in goals[:count]]
+        outcomes = [run(problem.with_goal(g), 0, case_budget) for g in goals[:count]]
         rows.append(_summary(f"{scenario.stem} random targets", method, outcomes, case_budget))
         if progress:
             progress(rows[-1])

@@ -1,4 +1,4 @@
-"""The ``hdc-pin`` command line (see CONTRACTS.md).
+"""The ``hdc-pin`` command line (documented in docs/formats.md).
 
 Exit codes: 0 done; 1 ran but the goal was not reached (``plan``) or a
 ``verify`` threshold was exceeded; 2 bad input, with one line on stderr
@@ -99,7 +99,7 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     b.add_argument("--seeds", type=int, default=5)
     b.add_argument("--targets", type=int, default=50, help="random reachable targets")
-    b.add_argument("--budget", type=int, default=20000, help="evaluations per run (hdc-pin, rns)")
+    b.add_argument("--budget", type=int, help="evaluations per run (hdc-pin, rns; default: each scenario's planner.max_evaluations)")
     b.add_argument("--baseline-targets", type=int, default=10, help="random targets for NOMAD and random search")
     b.add_argument("--baseline-budget", type=int, default=2000, help="evaluations per run for NOMAD and random search")
     b.add_argument("--methods", default="hdc,nomad,rns,random", help="comma-separated subset of hdc,nomad,rns,random")

@@ -17,10 +17,10 @@ Two queries, both on coal's geometry (meshes as OBBRSS bounding-volume trees):
 
 - :meth:`CollisionChecker.collides`: is any checked pair closer than a
   margin? A boolean query with coal's ``security_margin``; fast for small
-  margins (tens of microseconds), the planner's constraint.
+  margins, the planner's constraint.
 - :meth:`CollisionChecker.clearance`: the exact smallest distance, computed
   only for the pairs closer than ``below`` (screened by the boolean query
-  first, because a mesh-mesh distance costs milliseconds).
+  first, because a mesh-mesh distance costs far more).
 """
 
 from __future__ import annotations
@@ -90,13 +90,16 @@ class CollisionChecker:
     def __init__(self, arm: FloatingArm, disabled: Sequence[tuple[str, str]] = ()) -> None:
         self.arm = arm
         model = arm.model
-        folder = str(arm.urdf_path.parent)
+        source = str(arm.urdf_path) if arm.urdf_path is not None else f"the URDF of {arm.end_effector!r}'s robot"
         try:
-            self.geometry = pin.buildGeomFromUrdf(
-                model, str(arm.urdf_path), pin.GeometryType.COLLISION, package_dirs=[folder]
-            )
+            if arm.urdf_path is not None:  # mesh paths relative to the file's folder
+                self.geometry = pin.buildGeomFromUrdf(
+                    model, str(arm.urdf_path), pin.GeometryType.COLLISION, package_dirs=[str(arm.urdf_path.parent)]
+                )
+            else:  # a composed URDF: mesh paths are absolute
+                self.geometry = pin.buildGeomFromUrdfString(model, arm.urdf_text, pin.GeometryType.COLLISION, package_dirs=[])
         except (ValueError, RuntimeError) as e:
-            raise ModelError(str(arm.urdf_path), f"cannot load the collision geometry ({str(e).splitlines()[0]})") from e
+            raise ModelError(source, f"cannot load the collision geometry ({str(e).splitlines()[0]})") from e
         planned = {model.getJointId(name) for name in arm.joint_names}
         skip = {frozenset(pair) for pair in disabled}
         objects = self.geometry.geometryObjects

@@ -7,6 +7,7 @@ the evidence (the key, the name, the file) so the message names the problem.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Iterable
 
 import numpy as np
@@ -54,6 +55,15 @@ class ScenarioError(HdcPinError):
         super().__init__(f"{key}: {reason}")
 
 
+class OptionError(ScenarioError, ValueError):
+    """A bad option value (from a scenario file, the command line or Python).
+
+    ``key`` is the option's scenario key (``planner.step``), the one name the
+    option has from the TOML file to the plan file. Also a ``ValueError``, as
+    for any bad argument.
+    """
+
+
 class SingularPrimitive(HdcPinError):
     """A primitive whose coupling block ``H_bm^a`` lost rank at ``q``.
 
@@ -75,3 +85,24 @@ class PlanFileError(HdcPinError):
         self.path = str(path)
         self.reason = reason
         super().__init__(f"{path}: {reason}")
+
+
+class OutputError(HdcPinError):
+    """An output file (plan, figure, HTML) that cannot be written."""
+
+    def __init__(self, path: str | os.PathLike[str], reason: str) -> None:
+        self.path = str(path)
+        self.reason = reason
+        super().__init__(f"{path}: {reason}")
+
+
+class BudgetSpent(Exception):
+    """Raised inside the planner's search when the evaluation budget is spent (caught by the planner)."""
+
+
+class ViewerError(HdcPinError):
+    """The live meshcat viewer could not be started or stopped answering."""
+
+    def __init__(self, reason: str) -> None:
+        self.reason = reason
+        super().__init__(f"meshcat viewer: {reason}")

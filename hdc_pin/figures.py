@@ -24,10 +24,9 @@ Every PNG is written atomically (temporary file in the same folder, then
 
 from __future__ import annotations
 
-import contextlib
+import io
 import math
 import os
-import tempfile
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -43,11 +42,12 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Polygon
 
-from .exceptions import HdcPinError, PlanFileError, ScenarioError, SingularPrimitive
+from .exceptions import OptionError, OutputError, PlanFileError, SingularPrimitive
+from .files import write_atomically
 from .model import FloatingArm
 from .planfile import Plan, load_plan
 from .primitives import enumerate_primitives, rate_bound
-from .rollout import PathIntegrator, RolloutOptions, Segment
+from .rollout import RolloutOptions, Segment, available_backends, make_rollout
 from .verify import arm_of_plan, replay_plan
 
 #: Fig. 1: joint-space length of each primitive's path from the start [rad].
@@ -67,15 +67,6 @@ _PALETTE = (
     "#c49c94", "#f7b6d2", "#c7c7c7", "#dbdb8d", "#9edae5",
 )  # fmt: skip
 _STOP_COLOR = (0.6, 0.6, 0.6)
-
-
-class OutputError(HdcPinError):
-    """An output file (figure, HTML) that cannot be written."""
-
-    def __init__(self, path: str | os.PathLike[str], reason: str) -> None:
-        self.path = str(path)
-        self.reason = reason
-        super().__init__(f"{path}: {reason}")
 
 
 def primitive_color(signed_primitive: int) -> tuple[float, float, float]:
@@ -132,8 +123,8 @@ def _base_boxes(arm: FloatingArm) -> list[tuple[pin.SE3, np.ndarray]]:
     if body is None:
         return []
     try:
-        root = ET.parse(arm.urdf_path).getroot()
-    except (OSError, ET.ParseError):
+        root = ET.fromstring(arm.urdf_text)
+    except ET.ParseError:
         return []
     boxes = []
     for link in root.findall("link"):
@@ -320,25 +311,12 @@ def _new_figure(width: float, height: float) -> Figure:
 
 def _save(fig: Figure, path: Path, dpi: int) -> Path:
     """Save ``fig`` as PNG at ``path`` atomically."""
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=dpi)
     try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+        write_atomically(path, buffer.getvalue())
     except OSError as e:
         raise OutputError(path, f"cannot write the figure ({e.strerror or e})") from e
-    try:
-        with os.fdopen(fd, "wb") as f:
-            fig.savefig(f, format="png", dpi=dpi)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    except OSError as e:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise OutputError(path, f"cannot write the figure ({e.strerror or e})") from e
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
     return path
 
 
@@ -354,20 +332,13 @@ def rollout_options_of_plan(plan: Plan) -> RolloutOptions:
     block = plan.data.get("rollout", {})
     if not isinstance(block, dict):
         raise PlanFileError(plan.path, "rollout must be an object")
-    defaults = RolloutOptions()
     try:
-        xi = block.get("xi")
-        return RolloutOptions(
-            max_step=float(block.get("step", defaults.max_step)),
-            tolerance=float(block.get("step_tolerance", defaults.tolerance)),
-            rate_mode=str(block.get("rate_mode", defaults.rate_mode)),
-            xi=None if xi is None else tuple(float(v) for v in xi),
-            time_scaling=str(block.get("time_scaling", defaults.time_scaling)),
-        )
-    except (TypeError, ValueError) as e:
-        raise PlanFileError(plan.path, f"rollout block is malformed ({e})") from None
-    except ScenarioError as e:
+        options = RolloutOptions.from_table(block)
+    except OptionError as e:
         raise PlanFileError(plan.path, f"rollout block: {e}") from None
+    if options.backend not in available_backends():
+        raise PlanFileError(plan.path, f"rollout.backend {options.backend!r} is not one of {available_backends()}")
+    return options
 
 
 def segment_spans(plan: Plan) -> list[tuple[float, float, int]]:
@@ -401,7 +372,7 @@ def primitive_paths(
         singular along the way, and the duration used [s].
     """
     options = rollout_options_of_plan(plan)
-    integrator = PathIntegrator(arm, plan.start, options)
+    integrator = make_rollout(arm, plan.start, options)
     duration = length / rate_bound(options.rate_mode, options.xi)  # |qdot| <= rate_bound: joint motion <= length
     paths: dict[int, np.ndarray] = {}
     skipped: list[int] = []

@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from .compose import check_urdf
 from .exceptions import FrameNotFound, JointNotFound, ModelError, ScenarioError
 
 AXES = "xyz"
@@ -62,7 +63,9 @@ class FloatingArm:
 
     Attributes:
         model: Pinocchio model with a free-flyer root (joint 1).
-        urdf_path: The URDF the model was built from (absolute).
+        urdf_path: The URDF file the model was built from (absolute), or None
+            when it was built from text (a composed satellite).
+        urdf_text: The URDF XML the model was built from.
         end_effector: Name of the end-effector frame.
         ee_frame_id: Its Pinocchio frame index.
         joint_names: The n planned arm joints, in the order of ``phi``.
@@ -78,7 +81,7 @@ class FloatingArm:
     """
 
     model: pin.Model
-    urdf_path: Path
+    urdf_path: Path | None
     end_effector: str
     ee_frame_id: int
     joint_names: tuple[str, ...]
@@ -90,6 +93,7 @@ class FloatingArm:
     controlled_axes: str
     locked_joints: dict[str, float] = field(default_factory=dict)
     q_reference: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    urdf_text: str = ""
 
     @property
     def n(self) -> int:
@@ -164,20 +168,31 @@ def _captured_c_stderr() -> Iterator[list[str]]:
             captured.extend(line.strip() for line in text.splitlines() if line.strip())
 
 
-def _build_free_flyer_model(urdf_path: Path) -> pin.Model:
-    """Parse the URDF (XML first, for a readable error) and build the model."""
-    source = str(urdf_path)
+def read_urdf_file(urdf_path: Path) -> str:
+    """The text of a URDF file.
+
+    Raises:
+        ModelError: Missing or unreadable file.
+    """
     if not urdf_path.is_file():
-        raise ModelError(source, "URDF file not found")
+        raise ModelError(str(urdf_path), "URDF file not found")
     try:
-        root = ET.parse(urdf_path).getroot()
+        return urdf_path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as e:
+        raise ModelError(str(urdf_path), f"cannot read the URDF ({e})") from None
+
+
+def _build_free_flyer_model(text: str, source: str) -> pin.Model:
+    """Parse the URDF text (XML first, for a readable error) and build the model."""
+    try:
+        root = ET.fromstring(text)
     except ET.ParseError as e:
         raise ModelError(source, f"malformed URDF (XML: {e})") from e
     if root.tag != "robot":
         raise ModelError(source, f"malformed URDF: root element is <{root.tag}>, expected <robot>")
     with _captured_c_stderr() as messages:
         try:
-            model = pin.buildModelFromUrdf(source, pin.JointModelFreeFlyer())
+            model = pin.buildModelFromXML(text, pin.JointModelFreeFlyer())
         except (ValueError, RuntimeError) as e:
             error = e
         else:
@@ -201,17 +216,21 @@ def parse_controlled_axes(axes: str) -> str:
 
 
 def load_floating_arm(
-    urdf_path: str | os.PathLike[str],
+    urdf_path: str | os.PathLike[str] | None,
     end_effector: str,
     controlled_axes: str = "xyz",
     joints: Sequence[str] | None = None,
     joint_limits: Sequence[tuple[float, float]] | None = None,
     locked_values: dict[str, float] | None = None,
+    *,
+    urdf_text: str | None = None,
+    source: str | None = None,
 ) -> FloatingArm:
     """Build the free-floating model of a URDF and select the planned joints.
 
     Args:
-        urdf_path: URDF of the satellite base (root link) and the arm.
+        urdf_path: URDF file of the satellite base (root link) and the arm, or
+            None with ``urdf_text``.
         end_effector: Name of a frame of the model (a link or a fixed joint).
         controlled_axes: Base attitude axes held fixed ("z" planar, "xyz" space).
         joints: Planned joints, in the order of ``phi``; default every movable
@@ -220,18 +239,26 @@ def load_floating_arm(
         joint_limits: Optional per-joint (lower, upper) override [rad or m];
             a single pair applies to every planned joint.
         locked_values: Values of locked joints [rad or m], by name.
+        urdf_text: The URDF as XML text instead of a file.
+        source: Name of the URDF in error messages (default: its path).
 
     Raises:
         ModelError: Missing or malformed URDF, no movable joint, unsupported
             joint type, fewer joints than a primitive needs.
         FrameNotFound, JointNotFound, ScenarioError: Bad names or values.
     """
-    path = Path(urdf_path).resolve()
+    path = None if urdf_path is None else Path(urdf_path).resolve()
+    source = source or str(path)
     axes = parse_controlled_axes(controlled_axes)
-    model = _build_free_flyer_model(path)
+    if urdf_text is None:
+        if path is None:
+            raise ValueError("load_floating_arm needs urdf_path or urdf_text")
+        urdf_text = read_urdf_file(path)
+    facts = check_urdf(urdf_text, source)
+    model = _build_free_flyer_model(urdf_text, source)
     movable = _movable_joints(model)
     if not movable:
-        raise ModelError(str(path), "the URDF has no movable joint")
+        raise ModelError(source, "the URDF has no movable joint")
 
     if joints is None:
         names = list(movable)
@@ -243,13 +270,21 @@ def load_floating_arm(
                 raise JointNotFound(name, movable, reason)
         if len(set(names)) != len(names):
             raise ScenarioError("robot.joints", "lists a joint twice")
+    for follower, leader in facts.mimic.items():  # a mimic joint moves with its leader: not independent
+        for name in (follower, leader):
+            if name in names:
+                raise ModelError(
+                    source,
+                    f"joint {name!r} is coupled by <mimic> ({follower!r} follows {leader!r}); plan without both "
+                    "(leave them out of robot.joints: they are then locked)",
+                )
 
     q_index, v_index, continuous = [], [], []
     for name in movable:  # check every movable joint, locked ones too
         jmodel = model.joints[movable[name]]
         kind = jmodel.shortname()
         if kind not in _BOUNDED_JOINTS and kind not in _CONTINUOUS_JOINTS:
-            raise ModelError(str(path), f"joint {name!r} has unsupported type {kind}")
+            raise ModelError(source, f"joint {name!r} has unsupported type {kind}")
     for name in names:
         jmodel = model.joints[movable[name]]
         q_index.append(jmodel.idx_q)
@@ -269,14 +304,14 @@ def load_floating_arm(
         lower, upper = limits[:, 0].copy(), limits[:, 1].copy()
     if np.any(lower >= upper):
         bad = names[int(np.argmax(lower >= upper))]
-        raise ModelError(str(path), f"joint {bad!r} has no valid limit range (lower >= upper)")
+        raise ModelError(source, f"joint {bad!r} has no valid limit range (lower >= upper)")
 
     if not model.existFrame(end_effector):
         raise FrameNotFound(end_effector, [f.name for f in model.frames if f.name not in ("universe", "root_joint")])
     m_b = len(axes)
     if len(names) < m_b + 1:
         raise ModelError(
-            str(path),
+            source,
             f"a primitive needs {m_b + 1} joints for controlled_axes {axes!r}, the arm has {len(names)}",
         )
 
@@ -308,6 +343,7 @@ def load_floating_arm(
         controlled_axes=axes,
         locked_joints=locked,
         q_reference=q_ref,
+        urdf_text=urdf_text,
     )
     arm.configuration(np.zeros(arm.n), out=q_ref)
     return arm

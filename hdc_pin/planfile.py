@@ -1,4 +1,4 @@
-"""Plan files (JSON, format ``hdc-pin-plan``, version 1; see CONTRACTS.md).
+"""Plan files (JSON, format ``hdc-pin-plan``, version 1; documented in docs/formats.md).
 
 A plan holds everything needed to check it without the scenario: the URDF
 it was made on (path relative to the plan file), the planned and locked
@@ -9,11 +9,9 @@ folder, then ``os.replace``) and validated on load.
 
 from __future__ import annotations
 
-import contextlib
 import json
 import math
 import os
-import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from .exceptions import PlanFileError
+from .files import write_atomically
 from .rollout import Segment, Trajectory
 
 FORMAT = "hdc-pin-plan"
@@ -138,30 +137,6 @@ def build_plan(
         },
         "result": result,
     }
-
-
-def write_atomically(path: str | Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file and a rename.
-
-    The target is either left as it was or replaced whole; parent folders
-    are created.
-    """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes it private; a plan is an ordinary file
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
 
 
 def write_plan(path: str | Path, plan: dict) -> None:

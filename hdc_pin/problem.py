@@ -1,35 +1,41 @@
 """The planning blackbox of the paper's section IV: ``(P, T)`` -> error and violation.
 
-:class:`Problem` joins a scenario, its model and an integrator:
+:class:`Problem` builds a task's model, rollout and collision checker once and
+answers the planner's questions about it:
 
     evaluate(P, T) -> error     = |p_ee,world(end) - p_goal|       [m]
                       violation = max joint-limit excess along the path  [rad]
+    first_collision(P, T) -> where the path comes closer than the margin, or None
 
 ``P`` holds ``h`` signed primitive numbers (``0`` = stay, ``+-i`` = primitive
-``i`` in either direction), ``T`` the ``h`` durations [s].
+``i`` in either direction), ``T`` the ``h`` durations [s]. A problem pickles
+as its task (:attr:`Problem.task`) and is rebuilt from it on the other side;
+:meth:`Problem.with_goal` gives the problem of another goal sharing the
+loaded model, geometry and rollout.
 """
 
 from __future__ import annotations
 
-import hashlib
+import copy
 import math
-import tempfile
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from .collision import Clearance, CollisionChecker, read_disabled_pairs
-from .compose import example_robot_srdf, example_robot_urdf, mount_arm_on_box
-from .exceptions import ModelError, ScenarioError
-from .model import FloatingArm, load_floating_arm
+from .exceptions import ScenarioError
+from .model import FloatingArm
 from .momentum import check_free_axes_stay_still
 from .primitives import Primitive, rate_bound
-from .rollout import PathIntegrator, RolloutOptions, Segment, Trajectory
-from .scenario import Scenario, load_scenario
-from .planfile import build_plan, parse_plan, write_atomically, write_plan
-from .verify import replay_plan
+from .robot import load_robot
+from .rollout import RolloutBackend, Segment, Trajectory, make_rollout
+from .scenario import load_task
+from .task import PlanningTask
+
+#: Joint motion between the samples of the collision check's coarse pass [rad].
+COARSE_SAMPLE_SPACING = 0.05
 
 
 @dataclass(frozen=True, eq=False)
@@ -86,13 +92,75 @@ def parse_segments(text: str) -> list[Segment]:
     return segments
 
 
+def _check_start(task: PlanningTask, arm: FloatingArm) -> np.ndarray:
+    """The start joints (n,) [rad], checked against the model's joints and limits."""
+    n, key = arm.n, task.start_key
+    start = np.zeros(n) if task.start is None else np.asarray(task.start, dtype=float)
+    if start.shape != (n,):
+        raise ScenarioError(key, f"has {start.size} values, the arm has {n} joints ({', '.join(arm.joint_names)})")
+    margin = arm.limit_margin(start)
+    if np.any(margin < 0):
+        j = int(np.argmin(margin))
+        raise ScenarioError(
+            key,
+            f"joint {arm.joint_names[j]!r} starts at {start[j]:.4f} rad ({math.degrees(start[j]):.3f} deg), outside its "
+            f"limits [{arm.lower[j]:.4f}, {arm.upper[j]:.4f}] rad ([{math.degrees(arm.lower[j]):.3f}, "
+            f"{math.degrees(arm.upper[j]):.3f}] deg)",
+        )
+    return start
+
+
+def _collision_checker(task: PlanningTask, arm: FloatingArm, start: np.ndarray) -> tuple[CollisionChecker | None, tuple]:
+    """The collision checker (None without checked pairs) and the SRDF's disabled pairs; checks the start.
+
+    Raises:
+        ScenarioError: The arm is inside the bus, collides with itself at the
+            start, or the start is already closer than the collision margin.
+    """
+    srdf = task.robot.srdf_path
+    disabled = read_disabled_pairs(srdf) if srdf is not None else ()
+    checker = CollisionChecker(arm, disabled)
+    if not checker.pair_names:
+        return None, disabled
+    q_start = arm.configuration(start)
+    if task.robot.base is not None:  # a mount inside the bus shows at the start
+        bus = checker.clearance(q_start, body_joint=1, below=0.0)
+        if bus is not None:
+            raise ScenarioError(
+                "robot.base.mount_xyz",
+                f"the arm is inside the satellite bus at the start ({bus.pair[0]} and {bus.pair[1]} "
+                f"overlap by {-bus.distance:.3f} m)",
+            )
+    hit = checker.clearance(q_start, below=0.0)
+    if hit is not None:
+        raise ScenarioError(
+            task.start_key,
+            f"the robot collides with itself at the start ({hit.pair[0]} and {hit.pair[1]} overlap by {-hit.distance:.3f} m)",
+        )
+    margin = task.collision.collision_margin
+    close = checker.clearance(q_start, below=margin) if task.collision.avoid_collisions else None
+    if close is not None:  # no path could keep the margin
+        raise ScenarioError(
+            "planner.collision_margin",
+            f"{margin} m is more than the start keeps ({close.pair[0]} and {close.pair[1]} are "
+            f"{close.distance:.4f} m apart); lower it or move the start",
+        )
+    return checker, disabled
+
+
 class Problem:
-    """A reactionless planning problem built from a scenario.
+    """A reactionless planning problem: a task with its model, rollout and collision checker built.
+
+    Args:
+        task: The planning task.
+        arm: Its floating arm, if already loaded (default: built from ``task.robot``).
 
     Attributes:
-        scenario: The parsed scenario.
+        task: The task (plain data; pickles).
         arm: The floating arm.
-        integrator: Rolls out sequences from the start.
+        integrator: The rollout backend (``task.rollout.backend``) from the start.
+        collision: The collision checker, or None if the model has no checked pair.
+        disabled_collision_pairs: Link pairs never checked (the SRDF's).
         start: (n,) start joints [rad].
         goal: (3,) goal position, world frame [m].
         tolerance: Goal tolerance [m].
@@ -100,104 +168,66 @@ class Problem:
         primitive_count: z, the number of primitives of the arm.
         allowed_primitives: Signed codes the planner may use (0 included).
         max_duration: Upper bound of each duration [s].
-        urdf_path: The URDF the model was built from.
+        initial_primitives, initial_durations: The initial guess ``(P, T)``.
+        urdf_path: The URDF file the model was built from, or None if composed.
+
+    Raises:
+        HdcPinError: A task the model does not fit (joints, frames, limits,
+            start, collisions, search space).
     """
 
-    def __init__(self, scenario: Scenario, arm: FloatingArm) -> None:
-        self.scenario = scenario
-        self.arm = arm
-        settings = scenario.planner
-        n = arm.n
-        start = np.zeros(n) if scenario.start is None else np.asarray(scenario.start, dtype=float)
-        key = scenario.start_key
-        if start.shape != (n,):
-            raise ScenarioError(key, f"has {start.size} values, the arm has {n} joints ({', '.join(arm.joint_names)})")
-        margin = arm.limit_margin(start)
-        if np.any(margin < 0):
-            j = int(np.argmin(margin))
-            raise ScenarioError(
-                key,
-                f"joint {arm.joint_names[j]!r} starts at {start[j]:.4f} rad ({math.degrees(start[j]):.3f} deg), outside its "
-                f"limits [{arm.lower[j]:.4f}, {arm.upper[j]:.4f}] rad ([{math.degrees(arm.lower[j]):.3f}, "
-                f"{math.degrees(arm.upper[j]):.3f}] deg)",
-            )
-        if settings.rate_mode == "paper" and (settings.xi is None or len(settings.xi) != arm.m_b + 1):
+    def __init__(self, task: PlanningTask, arm: FloatingArm | None = None) -> None:
+        self.task = task
+        self.arm = arm = load_robot(task.robot) if arm is None else arm
+        rollout, space = task.rollout, task.space
+        self.start = _check_start(task, arm)
+        if rollout.rate_mode == "paper" and len(rollout.xi) != arm.m_b + 1:
             raise ScenarioError("planner.xi", f"paper rate mode needs xi with {arm.m_b + 1} entries")
-        options = RolloutOptions(
-            max_step=settings.step,
-            tolerance=settings.step_tolerance,
-            rate_mode=settings.rate_mode,
-            xi=settings.xi,
-            time_scaling=settings.time_scaling,
-        )
         check_free_axes_stay_still(arm)
-        srdf = scenario.srdf_path or (example_robot_srdf(scenario.arm) if scenario.arm else None)
-        self.disabled_collision_pairs = read_disabled_pairs(srdf) if srdf is not None else ()
-        checker = CollisionChecker(arm, self.disabled_collision_pairs)
-        self.collision = checker if checker.pair_names else None
-        if self.collision is not None:
-            q_start = arm.configuration(start)
-            if scenario.base is not None:  # a mount inside the bus shows at the start
-                bus = checker.clearance(q_start, body_joint=1, below=0.0)
-                if bus is not None:
-                    raise ScenarioError(
-                        "robot.base.mount_xyz",
-                        f"the arm is inside the satellite bus at the start ({bus.pair[0]} and {bus.pair[1]} "
-                        f"overlap by {-bus.distance:.3f} m)",
-                    )
-            hit = checker.clearance(q_start, below=0.0)
-            if hit is not None:
-                raise ScenarioError(
-                    scenario.start_key,
-                    f"the robot collides with itself at the start ({hit.pair[0]} and {hit.pair[1]} overlap by {-hit.distance:.3f} m)",
-                )
-            margin = settings.collision_margin
-            close = checker.clearance(q_start, below=margin) if settings.avoid_collisions else None
-            if close is not None:  # no path could keep the margin
-                raise ScenarioError(
-                    "planner.collision_margin",
-                    f"{margin} m is more than the start keeps ({close.pair[0]} and {close.pair[1]} are "
-                    f"{close.distance:.4f} m apart); lower it or move the start",
-                )
-        self.start = start
-        self.integrator = PathIntegrator(arm, start, options)
-        self._coarse: PathIntegrator | None = None  # the collision check's coarse pass
-        if scenario.goal_position is not None:
-            self.goal = np.asarray(scenario.goal_position, dtype=float)
-        else:
-            self.goal = self.integrator.ee_start_world + np.asarray(scenario.goal_offset, dtype=float)
-        self.tolerance = scenario.tolerance
-        self.segments = settings.segments
-        self.primitive_count = len(self.integrator.primitives)
-        z = self.primitive_count
-        chosen = settings.primitives or tuple(range(1, z + 1))
+        self.collision, self.disabled_collision_pairs = _collision_checker(task, arm, self.start)
+        self.integrator: RolloutBackend = make_rollout(arm, self.start, rollout)
+        self.goal = self._goal_position(task)
+        self.tolerance = task.goal.tolerance
+        self.segments = space.segments
+        self.primitive_count = z = len(self.integrator.primitives)
+        chosen = space.primitives or tuple(range(1, z + 1))
         bad = [i for i in chosen if i > z]
         if bad:
             raise ScenarioError("planner.primitives", f"primitive {bad[0]} out of range 1..{z}")
-        signs = (1, -1) if settings.directions == "both" else (1,)
+        signs = (1, -1) if space.directions == "both" else (1,)
         self.allowed_primitives = (0,) + tuple(s * i for i in chosen for s in signs)
         self.max_duration = (
-            settings.max_duration
-            if settings.max_duration is not None
-            else 2 * math.pi / rate_bound(settings.rate_mode, settings.xi)
+            space.max_duration if space.max_duration is not None else 2 * math.pi / rate_bound(rollout.rate_mode, rollout.xi)
         )
         self.urdf_path = arm.urdf_path
         self.initial_primitives, self.initial_durations = self._initial_guess()
 
     @classmethod
     def from_scenario(cls, path: str | Path, target: Sequence[float] | None = None) -> Problem:
-        """Load a scenario file (optionally replacing its goal) and build the problem."""
-        scenario = load_scenario(path)
-        if target is not None:
-            scenario = scenario.with_target(tuple(target))
-        arm = load_floating_arm(
-            compose_scenario_urdf(scenario),
-            scenario.end_effector,
-            scenario.controlled_axes,
-            joints=scenario.joints,
-            joint_limits=scenario.joint_limits,
-        )
-        return cls(scenario, arm)
+        """Load a scenario file (optionally replacing its goal by ``target`` [m]) and build the problem."""
+        task = load_task(path)
+        return cls(task if target is None else task.with_goal(target))
+
+    def with_goal(self, goal: Sequence[float]) -> Problem:
+        """The problem of another goal position (world frame [m]), sharing model, geometry and rollout."""
+        other = copy.copy(self)
+        other.task = self.task.with_goal(goal, key="goal")
+        other.goal = other._goal_position(other.task)
+        return other
+
+    def __copy__(self) -> Problem:
+        other = object.__new__(Problem)
+        other.__dict__.update(self.__dict__)
+        return other
+
+    def __reduce__(self):
+        """A problem pickles as its task and is rebuilt from it (models and data do not travel)."""
+        return (Problem, (self.task,))
+
+    def _goal_position(self, task: PlanningTask) -> np.ndarray:
+        if task.goal.position is not None:
+            return np.asarray(task.goal.position, dtype=float)
+        return self.integrator.ee_start_world + np.asarray(task.goal.offset, dtype=float)
 
     @property
     def primitives(self) -> tuple[Primitive, ...]:
@@ -205,10 +235,10 @@ class Problem:
         return self.integrator.primitives
 
     def _initial_guess(self) -> tuple[tuple[int, ...], tuple[float, ...]]:
-        settings = self.scenario.planner
+        space = self.task.space
         h = self.segments
-        P = settings.initial_primitives or (0,) * h
-        T = settings.initial_durations or (min(8.0, self.max_duration),) * h
+        P = space.initial_primitives or (0,) * h
+        T = space.initial_durations or (min(8.0, self.max_duration),) * h
         for key, value in (("planner.initial_primitives", P), ("planner.initial_durations", T)):
             if len(value) != h:
                 raise ScenarioError(key, f"must have {h} entries (planner.segments), got {len(value)}")
@@ -238,42 +268,40 @@ class Problem:
             singular=end.singular,
         )
 
+    @property
+    def avoids_collisions(self) -> bool:
+        """The planner checks collisions: the model has checked pairs and ``planner.avoid_collisions``."""
+        return self.collision is not None and self.task.collision.avoid_collisions
+
     def first_collision(self, primitives: Sequence[int], durations: Sequence[float]) -> tuple[float, Clearance] | None:
         """The first dense sample of ``(P, T)`` where two checked bodies are too close, or None.
 
         Checks every sample of :meth:`trajectory` (at most ``sample_spacing``
         of joint motion apart) with :meth:`CollisionChecker.collides` at the
-        scenario's ``planner.collision_margin``. Returns ``(time [s], closest
-        pair)`` there; None when the path is clear, or when the model has no
-        collision pairs or ``planner.avoid_collisions`` is false.
+        task's ``collision_margin``, after a coarse pass (samples
+        :data:`COARSE_SAMPLE_SPACING` apart: most colliding paths show there, at
+        a fifth of the cost; only the dense pass decides that a path is clear).
+        Returns ``(time [s], closest pair)`` there; None when the path is clear,
+        or when the model has no collision pairs or ``avoid_collisions`` is false.
         """
         if not self.avoids_collisions:
             return None
-        if self._coarse is None:
-            self._coarse = PathIntegrator(self.arm, self.start, replace(self.integrator.options, sample_spacing=0.05))
         segments = self.to_segments(primitives, durations)
         q = self.arm.q_reference.copy()
-        margin = self.scenario.planner.collision_margin
-        # A coarse pass first (most colliding paths show there, at a fifth of the cost),
-        # then the dense one, which alone decides that a path is clear.
-        for integrator in (self._coarse, self.integrator):
-            path = integrator.trajectory(segments)
+        margin = self.task.collision.collision_margin
+        for spacing in (COARSE_SAMPLE_SPACING, None):
+            path = self.integrator.trajectory(segments, sample_spacing=spacing)
             for k in range(path.time.size):
                 self.arm.configuration(path.joints[k], out=q)
                 if self.collision.collides(q, margin):
                     return float(path.time[k]), self.collision.clearance(q, below=margin)
         return None
 
-    @property
-    def avoids_collisions(self) -> bool:
-        """The planner checks collisions: the model has checked pairs and ``planner.avoid_collisions``."""
-        return self.collision is not None and self.scenario.planner.avoid_collisions
-
     def collides(self, joints: np.ndarray) -> bool:
         """True if joint values ``joints`` (n,) bring two checked bodies closer than the margin."""
         if not self.avoids_collisions:
             return False
-        return self.collision.collides(self.arm.configuration(joints), self.scenario.planner.collision_margin)
+        return self.collision.collides(self.arm.configuration(joints), self.task.collision.collision_margin)
 
     def trajectory(self, primitives: Sequence[int], durations: Sequence[float]) -> Trajectory:
         """Dense samples of ``(P, T)`` for the plan file."""
@@ -282,98 +310,15 @@ class Problem:
     def plan_document(
         self, out: str | Path, primitives: Sequence[int], durations: Sequence[float], urdf_path: Path | None = None
     ) -> tuple[dict, Trajectory]:
-        """The plan document of ``(P, T)`` for a plan file at ``out`` (its ``result`` still empty).
+        """The plan document of ``(P, T)`` for a plan file at ``out`` (see :func:`hdc_pin.plan_output.plan_document`)."""
+        from .plan_output import plan_document, plan_urdf_path
 
-        ``urdf_path`` is the URDF the plan points at (default: the one the model was built from).
-        """
-        segments = self.to_segments(primitives, durations)
-        trajectory = self.integrator.trajectory(segments)
-        opts = self.integrator.options
-        doc = build_plan(
-            plan_path=Path(out),
-            urdf_path=urdf_path or self.urdf_path,
-            end_effector=self.arm.end_effector,
-            joints=self.arm.joint_names,
-            controlled_axes=self.arm.controlled_axes,
-            locked_joints=self.arm.locked_joints,
-            joint_limits=np.column_stack([self.arm.lower, self.arm.upper]),
-            disabled_collision_pairs=self.disabled_collision_pairs,
-            start=self.start,
-            goal=self.goal,
-            tolerance=self.tolerance,
-            segments=segments,
-            primitive_joints={p.number: p.names for p in self.primitives},
-            trajectory=trajectory,
-            rollout={
-                "rate_mode": opts.rate_mode,
-                "xi": None if opts.xi is None else list(opts.xi),
-                "time_scaling": opts.time_scaling,
-                "step": opts.max_step,
-                "step_tolerance": opts.tolerance,
-                "sample_spacing": opts.sample_spacing,
-            },
-            result={},
-        )
-        return doc, trajectory
+        return plan_document(self, out, primitives, durations, urdf_path or plan_urdf_path(self, out))
 
     def write_plan(
         self, out: str | Path, primitives: Sequence[int], durations: Sequence[float], result: dict | None = None
     ) -> tuple[dict, dict]:
-        """Roll out ``(P, T)`` densely, replay it independently and write the plan file.
+        """Write the plan file of ``(P, T)`` (see :func:`hdc_pin.plan_output.write_problem_plan`)."""
+        from .plan_output import write_problem_plan
 
-        The ``result`` block gets the status (goal within tolerance or not),
-        the end-effector error [m], the joint-limit violation and margin [rad]
-        of the dense samples and the attitude deviation measured by
-        :func:`hdc_pin.verify.replay_plan` [rad], then the entries of ``result``.
-
-        Returns:
-            The document written and the replay report.
-        """
-        out = Path(out)
-        urdf = self.urdf_path
-        if self.scenario.base is not None:  # a composed model travels with its plan
-            urdf = out.with_suffix(".urdf")
-        doc, trajectory = self.plan_document(out, primitives, durations, urdf_path=urdf)
-        if urdf != self.urdf_path:
-            write_atomically(urdf, self.urdf_path.read_text())
-        report = replay_plan(parse_plan(doc, out)).report
-        error = float(np.linalg.norm(trajectory.end_effector[-1] - self.goal))
-        doc["result"] = {
-            "status": "reached" if error <= self.tolerance and trajectory.violation == 0.0 else "not_reached",
-            "position_error": error,
-            "joint_limit_violation": trajectory.violation,
-            "joint_limit_margin": trajectory.margin,
-            "attitude_deviation_max": report["attitude_deviation_max"],
-            "end_effector": trajectory.end_effector[-1].tolist(),
-            **(result or {}),
-        }
-        write_plan(out, doc)
-        return doc, report
-
-
-
-def compose_scenario_urdf(scenario: Scenario) -> Path:
-    """The URDF of a scenario's robot: its file, or the arm composed onto ``[robot.base]``.
-
-    A composed URDF is written once to the temporary folder, named by a hash
-    of its inputs (it is copied next to each plan written from the problem).
-    """
-    if scenario.base is None:
-        return scenario.urdf_path
-    arm_urdf = scenario.urdf_path if scenario.urdf_path is not None else example_robot_urdf(scenario.arm)
-    base = scenario.base
-    if not arm_urdf.is_file():
-        raise ModelError(str(arm_urdf), "URDF file not found")
-    digest = hashlib.sha1(repr((arm_urdf.read_bytes(), base)).encode()).hexdigest()[:16]
-    target = Path(tempfile.gettempdir()) / "hdc-pin-composed" / f"{scenario.path.stem}-{digest}.urdf"
-    if target.is_file():
-        return target
-    return mount_arm_on_box(
-        arm_urdf,
-        target,
-        mass=base.mass,
-        size=base.size,
-        mount_xyz=base.mount_xyz,
-        mount_rpy=base.mount_rpy,
-        inertia=base.inertia,
-    )
+        return write_problem_plan(self, out, primitives, durations, result)

@@ -60,10 +60,11 @@ with warnings.catch_warnings():  # meshcat 0.3.2 imports zmq.eventloop.ioloop, d
     import meshcat.transformations as mtf
     from pinocchio.visualize import MeshcatVisualizer
 
-from .exceptions import HdcPinError, ModelError, PlanFileError
-from .figures import OutputError, primitive_color, signed_label
+from .exceptions import HdcPinError, ModelError, OutputError, PlanFileError, ViewerError
+from .figures import primitive_color, signed_label
 from .model import FloatingArm
-from .planfile import Plan, load_plan, write_atomically
+from .files import write_atomically
+from .planfile import Plan, load_plan
 from .verify import arm_of_plan
 
 #: Animation keyframes per second of plan time [1/s].
@@ -76,14 +77,6 @@ LOOPBACK = "127.0.0.1"
 VIEWER_DIST = Path(meshcat.__file__).resolve().parent / "viewer" / "dist"
 
 _ROOT = "hdc_pin"  # scene node holding everything of the plan
-
-
-class ViewerError(HdcPinError):
-    """The live meshcat viewer could not be started or stopped answering."""
-
-    def __init__(self, reason: str) -> None:
-        self.reason = reason
-        super().__init__(f"meshcat viewer: {reason}")
 
 
 def _as_plan(plan: Plan | str | os.PathLike[str]) -> Plan:

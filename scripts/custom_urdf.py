@@ -1,9 +1,10 @@
-"""Your own URDF on a satellite: a 6-joint arm written here, mounted through [robot.base].
+"""Your own URDF on a satellite: a 6-joint arm written here, mounted on a bus, all in Python.
 
 The arm has what real URDFs have: a `world` root link with a fixed joint, a
 continuous joint (nq = 2 in Pinocchio), a fixed tool frame. The script
-writes the URDF and a scenario, lists the primitives, rolls out a sequence,
-verifies it, and plans to 10 cm and 15 cm offsets.
+writes the URDF, builds the planning task in Python (no scenario file),
+lists the primitives, rolls out a sequence, verifies it, and plans to 10 cm
+and 15 cm offsets.
 
 Run: .venv/bin/python scripts/custom_urdf.py [OUT_DIR]
 """
@@ -54,25 +55,18 @@ def write_arm(path: Path) -> None:
 def main(out_dir: Path) -> int:
     out_dir.mkdir(parents=True, exist_ok=True)
     write_arm(out_dir / "my_arm.urdf")
-    scenario = out_dir / "my_arm.toml"
-    scenario.write_text(
-        """[robot]
-urdf = "my_arm.urdf"
-end_effector = "tool"
-controlled_axes = "xyz"
-[robot.base]
-mass = 300.0
-size = [1.0, 1.0, 1.0]
-mount_xyz = [0.0, 0.0, 0.5]
-[start]
-joints = [0.3, 0.6, -1.2, 0.4, 0.9, 0.0]
-[goal]
-offset = [0.10, 0.0, 0.0]
-[planner]
-max_evaluations = 5000
-"""
+    task = hdc_pin.PlanningTask(
+        robot=hdc_pin.RobotSpec(
+            urdf=out_dir / "my_arm.urdf",
+            end_effector="tool",
+            controlled_axes="xyz",
+            base=hdc_pin.Bus(mass=300.0, size=(1.0, 1.0, 1.0), mount_xyz=(0.0, 0.0, 0.5)),
+        ),
+        start=(0.3, 0.6, -1.2, 0.4, 0.9, 0.0),
+        goal=hdc_pin.Goal(offset=(0.10, 0.0, 0.0)),
+        planner=hdc_pin.PlannerOptions(max_evaluations=5000),
     )
-    problem = hdc_pin.Problem.from_scenario(scenario)
+    problem = hdc_pin.Problem(task)
     print(f"{problem.arm.n} joints ({', '.join(problem.arm.joint_names)}), {problem.primitive_count} primitives")
     sim = out_dir / "simulated.json"
     problem.write_plan(sim, [1, -7, 12, 0], [0.3, 0.4, 0.3, 1.0])
@@ -80,9 +74,8 @@ max_evaluations = 5000
     print(f"simulated 3 segments: attitude deviation {max(report['attitude_deviation_max_per_axis']):.2e} rad (max over x, y, z)")
     reached = True
     for name, offset in (("plan.json", (0.10, 0.0, 0.0)), ("plan_15cm.json", (0.15, 0.0, 0.0))):
-        target = problem.integrator.ee_start_world + offset  # the scenario's goal is the 10 cm one
-        goal = hdc_pin.Problem.from_scenario(scenario, target=target)
-        result = hdc_pin.plan(goal, seed=0)
+        goal = problem.with_goal(problem.integrator.ee_start_world + offset)  # same model, another goal
+        result = hdc_pin.plan(goal)
         print(
             f"plan to a {100 * offset[0]:.0f} cm offset: {result.status}, error {result.error:.2e} m, "
             f"{result.evaluations} evaluations, {result.wall_time:.1f} s"

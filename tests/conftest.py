@@ -7,7 +7,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hdc_pin.bench import UR5_BASE, UR5_START
 from hdc_pin.compose import example_robot_urdf, mount_arm_on_box
 from hdc_pin.model import FloatingArm, load_floating_arm
 
@@ -15,6 +14,9 @@ ROOT = Path(__file__).resolve().parent.parent
 PLANAR_URDF = ROOT / "models" / "planar3_satellite.urdf"
 PAPER_SCENARIO = ROOT / "scenarios" / "paper_planar3.toml"
 PAPER_START = np.radians([15.0, 15.0, -25.0])
+#: UR5 on a 500 kg, 1.2 m cube satellite, mounted on its top face, and a start away from singularities.
+UR5_BASE = {"mass": 500.0, "size": (1.2, 1.2, 1.2), "mount_xyz": (0.0, 0.0, 0.6)}
+UR5_START = (0.3, -1.0, 1.2, -0.5, 0.8, 0.3)
 
 
 @pytest.fixture(scope="session")

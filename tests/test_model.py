@@ -80,7 +80,7 @@ def test_limit_override_single_pair_applies_to_all():
         (None, "URDF file not found"),
         ("<robot><link name='a'>", "malformed URDF"),
         ("<notrobot/>", "malformed URDF"),
-        ("<robot name='r'><link name='a'/><joint name='j' type='revolute'><parent link='a'/><child link='missing'/></joint></robot>", "malformed URDF"),
+        ("<robot name='r'><link name='a'/><joint name='j' type='revolute'><parent link='a'/><child link='missing'/></joint></robot>", "joint 'j' has child link 'missing', which the URDF does not have"),
         ("<robot name='r'><link name='a'><inertial><mass value='1'/><inertia ixx='1' ixy='0' ixz='0' iyy='1' iyz='0' izz='1'/></inertial></link></robot>", "no movable joint"),
     ],
 )

@@ -9,8 +9,13 @@ import pytest
 
 from hdc_pin.bench import random_reachable_targets
 from hdc_pin.cli import main
-from hdc_pin.planner import _Planner, PlannerOptions, plan
+from hdc_pin.options import PlannerOptions
+from hdc_pin.planner import plan
 from hdc_pin.problem import Problem
+from hdc_pin.search import Ledger, SearchContext
+from hdc_pin.search.greedy import closest_clear_node
+from hdc_pin.search.neighbourhood import neighbours
+from hdc_pin.search.polish import polish, signed_step
 
 from conftest import PAPER_SCENARIO, ROOT
 
@@ -20,6 +25,11 @@ PAPER_XI = PAPER_SCENARIO.with_name("paper_planar3_xi.toml")
 @pytest.fixture(scope="module")
 def paper_problem():
     return Problem.from_scenario(PAPER_SCENARIO)
+
+
+def _context(problem: Problem) -> SearchContext:
+    options = PlannerOptions()
+    return SearchContext(problem, options, Ledger(options.max_evaluations))
 
 
 @pytest.mark.parametrize("scenario", [PAPER_SCENARIO, PAPER_XI])
@@ -69,16 +79,15 @@ def test_unreachable_target_exits_1_with_a_plan(tmp_path, capsys):
 
 
 def test_neighbourhood(paper_problem):
-    planner = _Planner(paper_problem, PlannerOptions())
     c = (1, -3, 2, 0, 0, 0, 0, 0, 0, 0)
-    neighbours = planner.neighbours(c)
-    assert len(neighbours) == len(set(neighbours)) and c not in neighbours
-    assert all(len(n) == 10 and all(v in paper_problem.allowed_primitives for v in n) for n in neighbours)
-    assert (-1, -3, 2, 0, 0, 0, 0, 0, 0, 0) in neighbours  # sign flip
-    assert (1, 2, 0, 0, 0, 0, 0, 0, 0, 0) in neighbours  # delete slot 2
-    assert (-3, 1, 2, 0, 0, 0, 0, 0, 0, 0) in neighbours  # swap
-    assert (1, -3, 2, -2, 0, 0, 0, 0, 0, 0) in neighbours  # extend
-    assert (1, 1, 2, 0, 0, 0, 0, 0, 0, 0) in neighbours  # change a slot
+    found = neighbours(paper_problem.allowed_primitives, c)
+    assert len(found) == len(set(found)) and c not in found
+    assert all(len(n) == 10 and all(v in paper_problem.allowed_primitives for v in n) for n in found)
+    assert (-1, -3, 2, 0, 0, 0, 0, 0, 0, 0) in found  # sign flip
+    assert (1, 2, 0, 0, 0, 0, 0, 0, 0, 0) in found  # delete slot 2
+    assert (-3, 1, 2, 0, 0, 0, 0, 0, 0, 0) in found  # swap
+    assert (1, -3, 2, -2, 0, 0, 0, 0, 0, 0) in found  # extend
+    assert (1, 1, 2, 0, 0, 0, 0, 0, 0, 0) in found  # change a slot
 
 
 def test_positive_directions_only_are_respected():
@@ -151,20 +160,20 @@ def test_polish_continues_through_a_reversal(paper_problem):
     h = paper_problem.segments
     goal = paper_problem.evaluate([-1, 2, *[0] * (h - 2)], [0.25, 0.6, *[0.0] * (h - 2)]).end_effector
     problem = Problem.from_scenario(PAPER_SCENARIO, target=goal)
-    planner = _Planner(problem, PlannerOptions())
-    c, x = planner._signed_step((1, 2, *[0] * (h - 2)), np.array([0.1, 0.6, *[0.0] * (h - 2)]), [0], np.array([-0.3]))
+    ctx = _context(problem)
+    c, x = signed_step(ctx, (1, 2, *[0] * (h - 2)), np.array([0.1, 0.6, *[0.0] * (h - 2)]), [0], np.array([-0.3]))
     assert c[0] == -1 and x[0] == pytest.approx(0.2)
-    polished = planner.polish((1, 2, *[0] * (h - 2)), np.array([0.05, 0.55, *[0.0] * (h - 2)]))
+    polished = polish(ctx, (1, 2, *[0] * (h - 2)), np.array([0.05, 0.55, *[0.0] * (h - 2)]))
     assert polished is not None and polished[0][0] == -1
-    assert planner.evaluate(*polished).error <= planner.target  # the polish stops at the target
+    assert ctx.evaluate(*polished).error <= ctx.target  # the polish stops at the target
 
 
 def test_greedy_node_choice_skips_colliding_curves(paper_problem, monkeypatch):
     """The nearest node behind a collision on its curve is dropped; the next best clear one wins."""
     from types import SimpleNamespace
 
-    planner = _Planner(paper_problem, PlannerOptions())
-    monkeypatch.setattr(planner.problem, "collides", lambda joints: joints[0] > 0.5)
+    ctx = _context(paper_problem)
+    monkeypatch.setattr(ctx.problem, "collides", lambda joints: joints[0] > 0.5)
 
     def scan(first_joint, distance):
         joints = np.zeros((len(first_joint), 3))
@@ -172,10 +181,10 @@ def test_greedy_node_choice_skips_colliding_curves(paper_problem, monkeypatch):
         return SimpleNamespace(joints=joints, tau=np.arange(len(first_joint), dtype=float)), np.array(distance)
 
     scans = {1: scan([0, 0.2, 0.4, 0.6, 0.8], [np.inf, 0.5, 0.4, 0.3, 0.1]), 2: scan([0, 0.1, 0.2], [np.inf, 0.35, 0.45])}
-    distance, code, tau, _ = planner._closest_clear_node(scans, bound=1.0)
+    distance, code, tau, _ = closest_clear_node(ctx, scans, bound=1.0)
     assert (code, tau, distance) == (2, 1.0, 0.35)
-    assert planner._closest_clear_node({1: scan([0, 0.6], [np.inf, 0.1])}, bound=1.0) is None
-    assert planner._closest_clear_node({2: scan([0, 0.1], [np.inf, 0.35])}, bound=0.3) is None
+    assert closest_clear_node(ctx, {1: scan([0, 0.6], [np.inf, 0.1])}, bound=1.0) is None
+    assert closest_clear_node(ctx, {2: scan([0, 0.1], [np.inf, 0.35])}, bound=0.3) is None
 
 
 def test_restarts_keep_to_their_share_of_the_budget():

@@ -46,7 +46,7 @@ def test_end_point_accuracy_against_10x_finer_step(case):
     default = PathIntegrator(arm, start).end_state(segments)
     options = RolloutOptions()
     fine = PathIntegrator(
-        arm, start, RolloutOptions(max_step=options.max_step / 10, tolerance=options.tolerance / 1e4)
+        arm, start, RolloutOptions(step=options.step / 10, step_tolerance=options.step_tolerance / 1e4)
     ).end_state(segments)
     arc = sum(s.duration for s in segments if s.primitive)
     # The target: <= 1e-8 rad of end-point error per rad of arc at the default step.
@@ -59,7 +59,7 @@ def test_dense_samples_spacing_boundaries_and_end(case):
     integrator = PathIntegrator(arm, start)
     traj = integrator.trajectory(segments)
     steps = np.abs(np.diff(traj.joints, axis=0)).max(axis=1)
-    assert steps.max() <= 0.01 + 1e-12  # CONTRACTS: no joint moves more than 0.01 rad
+    assert steps.max() <= 0.01 + 1e-12  # docs/formats.md: no joint moves more than 0.01 rad
     boundaries = np.cumsum([0.0] + [s.duration for s in segments])
     for t in boundaries:
         assert np.min(np.abs(traj.time - t)) <= 1e-12

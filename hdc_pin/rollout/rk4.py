@@ -1,183 +1,38 @@
-"""Roll out a primitive sequence ``(P, T)``: the paper's section IV, steps 1-7.
+"""The reference rollout backend: classical RK4 with an embedded error estimate.
 
-Segment ``j`` actuates the signed primitive ``P^j`` for ``T^j`` units of its
-parameter ``tau`` (the other joints locked):
-
-    d phi^a / d tau = f(phi^a)          (primitives.make_rate_function)
-
-integrated with classical RK4, steps of at most ``max_step`` [rad of joint
-motion], shortened where the curve bends sharply (near a singular
-configuration of the primitive) by an error estimate that costs no extra
-evaluation: the FSAL third-order companion of RK4,
+Each segment is integrated with classical RK4, steps of at most
+``options.step`` [rad of joint motion], shortened where the curve bends
+sharply (near a singular configuration of the primitive) by an error
+estimate that costs no extra evaluation: the FSAL third-order companion of
+RK4,
 
     y3 = y + h/6 (k1 + 2 k2 + 2 k3 + k5),   k5 = f(y4) (the next step's k1)
     err = |y4 - y3|_inf = h/6 |k4 - k5|_inf,
 
-is accepted when ``err <= tolerance``; the next step is
+is accepted when ``err <= step_tolerance``; the next step is
 ``h * max(0.2, 0.9 (tolerance/err)^(1/4))`` (doubled when ``err < tolerance/16``),
-at most ``max_step``.
-Since RK4's own local error is one order higher than ``err``, the actual
-error stays well below the tolerance. In ``unit`` mode ``tau`` is the
-joint-space arc length [rad] and also the time [s] (unit joint speed); in
-``paper`` mode ``tau`` is time [s].
-
-No base integration is needed: with zero linear momentum the system CoM
-``c_0`` is fixed, and with the attitude held at identity
-
-    r_b(phi)          = c_0 - (c - r_b)(phi)      base position, world frame
-    p_ee,world(phi)   = c_0 + (p_ee - c)(phi)     end effector, world frame
-
-where the bracketed vectors are computed with the base at the origin.
-
-An optional smooth time scaling (``time_scaling="smooth"``) maps the time
-``t`` of a segment of duration ``T`` to ``tau = T sigma(t/T)`` with the
-quintic ``sigma(u) = 10u^3 - 15u^4 + 6u^5``: rest to rest at every switch,
-the same curve (only the speed along it changes), so the path and its
-reactionlessness are exactly those of the constant-speed rollout.
-
-This is the only module that integrates the arm motion.
+at most ``step``. Since RK4's own local error is one order higher than
+``err``, the actual error stays well below the tolerance. The conventions
+(fixed CoM, end effector and base placed through it, time scalings) are
+those of :mod:`hdc_pin.rollout.base`.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass, field
 from math import sqrt
 from operator import mul, sub
-from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
 
-from .exceptions import ScenarioError, SingularPrimitive
-from .model import FloatingArm, ee_and_com_in_base
-from .primitives import RATE_MODES, Primitive, RateFunction, enumerate_primitives, make_rate_function, rate_bound
-
-TIME_SCALINGS = ("constant", "smooth")
-#: Peak of sigma'(u) for the quintic time scaling (at u = 1/2).
-_SMOOTH_PEAK_RATE = 1.875
-
-
-@dataclass(frozen=True)
-class Segment:
-    """One slot of ``(P, T)``: a signed primitive number (0 = stay) and a duration [s]."""
-
-    primitive: int
-    duration: float
-
-
-@dataclass(frozen=True)
-class RolloutOptions:
-    """How a sequence is integrated.
-
-    Attributes:
-        max_step: Largest RK4 step, in joint motion [rad] (unit mode: arc).
-        tolerance: Local error bound of one step (the estimate above) [rad].
-        rate_mode: ``"unit"`` or ``"paper"`` (see :mod:`hdc_pin.primitives`).
-        xi: The paper's ``xi`` (m_b + 1,), needed in paper mode.
-        time_scaling: ``"constant"`` (the paper's constant ``xi``) or ``"smooth"``.
-        sample_spacing: Dense output: largest joint motion between samples
-            [rad]; plans use 0.01, the planner's coarse collision pass 0.05.
-    """
-
-    max_step: float = 0.1
-    tolerance: float = 1e-9
-    rate_mode: str = "unit"
-    xi: tuple[float, ...] | None = None
-    time_scaling: str = "constant"
-    sample_spacing: float = 0.01
-
-    def __post_init__(self) -> None:
-        if not (math.isfinite(self.max_step) and self.max_step > 0):
-            raise ScenarioError("planner.step", f"must be a positive number, got {self.max_step!r}")
-        if not (math.isfinite(self.tolerance) and self.tolerance > 0):
-            raise ScenarioError("planner.step_tolerance", f"must be a positive number, got {self.tolerance!r}")
-        if self.rate_mode not in RATE_MODES:
-            raise ScenarioError("planner.rate_mode", f"must be one of {RATE_MODES}, got {self.rate_mode!r}")
-        if self.rate_mode == "paper":
-            if self.xi is None or not all(math.isfinite(v) for v in self.xi) or not any(self.xi):
-                raise ScenarioError("planner.xi", "paper rate mode needs a finite, non-zero xi")
-        if self.time_scaling not in TIME_SCALINGS:
-            raise ScenarioError("planner.time_scaling", f"must be one of {TIME_SCALINGS}, got {self.time_scaling!r}")
-        if not (math.isfinite(self.sample_spacing) and 0 < self.sample_spacing <= 0.1):
-            raise ScenarioError("sample_spacing", "must be in (0, 0.1] rad")
-
-
-@dataclass(frozen=True, eq=False)
-class RolloutEnd:
-    """End state of a rollout, as the planner needs it.
-
-    Attributes:
-        joints: (n,) final joint values [rad].
-        ee_world: (3,) final end-effector position, world frame [m].
-        violation: Largest joint-limit excess over all RK4 nodes [rad] (0 inside).
-        margin: Smallest distance to a joint limit over all nodes [rad] (< 0 outside).
-        singular: Number of the primitive that became singular (path stopped there), else None.
-        rate_evaluations: Number of calls of a rate function.
-    """
-
-    joints: np.ndarray
-    ee_world: np.ndarray
-    violation: float
-    margin: float
-    singular: int | None
-    rate_evaluations: int
-
-
-@dataclass(frozen=True, eq=False)
-class Trajectory:
-    """Dense samples of the whole motion (the plan file's ``trajectory``).
-
-    No joint moves more than ``sample_spacing`` between consecutive samples and
-    every segment boundary is a sample. Where the joint velocity jumps (a
-    switch at constant speed) the boundary is stored twice, at the same time
-    and configuration: once with the velocity that ends a segment and once
-    with the one that starts the next.
-
-    Attributes:
-        time: (N,) [s].
-        joints: (N, n) [rad].
-        joint_velocities: (N, n) [rad/s].
-        base_position: (N, 3) world frame [m].
-        base_orientation_xyzw: (N, 4) unit quaternions (identity: attitude held).
-        end_effector: (N, 3) world frame [m].
-        segment: (N,) index of the segment each sample belongs to.
-        violation: Largest joint-limit excess over the samples [rad].
-        margin: Smallest distance to a joint limit over the samples [rad].
-    """
-
-    time: np.ndarray
-    joints: np.ndarray
-    joint_velocities: np.ndarray
-    base_position: np.ndarray
-    base_orientation_xyzw: np.ndarray
-    end_effector: np.ndarray
-    segment: np.ndarray
-    violation: float
-    margin: float
-
-
-@dataclass(frozen=True, eq=False)
-class CurveScan:
-    """Nodes along one primitive's curve (see :meth:`PathIntegrator.scan`).
-
-    Attributes:
-        tau: (K,) parameter of each node from the scan's start [rad or s].
-        joints: (K, n) joint values [rad].
-        ee_world: (K, 3) end effector, world frame [m].
-        stop: Why the scan ended: ``"length"``, ``"limit"`` or ``"singular"``.
-    """
-
-    tau: np.ndarray
-    joints: np.ndarray
-    ee_world: np.ndarray
-    stop: str
-
-
-def smooth_profile(u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Quintic rest-to-rest ``sigma(u)`` and ``sigma'(u)`` for ``u`` in [0, 1]."""
-    u = np.asarray(u, dtype=float)
-    return u**3 * (10 - 15 * u + 6 * u**2), 30 * u**2 * (1 - u) ** 2
+from ..exceptions import ScenarioError, SingularPrimitive
+from ..model import FloatingArm, ee_and_com_in_base
+from ..options import RolloutOptions
+from ..primitives import Primitive, RateFunction, enumerate_primitives, make_rate_function, rate_bound
+from .base import SMOOTH_PEAK_RATE, CurveScan, RolloutEnd, Segment, Trajectory, smooth_profile
 
 
 @dataclass(eq=False)
@@ -239,6 +94,19 @@ class PathIntegrator:
         ee, com = ee_and_com_in_base(self.arm, self.data, q)
         return self.com_world + ee - com, self.com_world - com
 
+    def joint_rate(self, phi: np.ndarray, signed_primitive: int) -> np.ndarray:
+        """(n,) joint rates of a signed primitive at ``phi`` (locked joints 0).
+
+        Raises:
+            SingularPrimitive: The primitive is singular at ``phi``.
+        """
+        joints = list(self.primitive(signed_primitive).joints)
+        self.arm.configuration(phi, out=self.q_work)  # locked joints at phi
+        y = [float(phi[j]) for j in joints]
+        rates = np.zeros(self.arm.n)
+        rates[joints] = self.rate_function(signed_primitive)(y, y, 0.0)
+        return rates
+
     def ee_jacobian(self, phi: np.ndarray) -> np.ndarray:
         """``J* = J_ee - J_com`` (3, n): end-effector velocity, world frame, per joint rate.
 
@@ -291,7 +159,7 @@ class PathIntegrator:
                 actuated values reached.
         """
         rate = self.rate_function(signed_primitive)
-        tol = self.options.tolerance
+        tol = self.options.step_tolerance
         evaluations = 0
         if k1 is None:
             k1 = rate(y, y, 0.0)
@@ -346,7 +214,7 @@ class PathIntegrator:
         hi_seen = list(phi)
         evaluations = 0
         singular = None
-        step_limit = self.options.max_step / self._speed
+        step_limit = self.options.step / self._speed
         for seg in segments:
             if seg.primitive == 0 or seg.duration == 0.0:
                 continue
@@ -387,7 +255,7 @@ class PathIntegrator:
         the primitive becomes singular, and at ``length`` at the latest.
         """
         joints = list(self.primitive(signed_primitive).joints)
-        h = self.options.max_step / self._speed
+        h = self.options.step / self._speed
         count = max(1, math.ceil(length / h - 1e-9))
         h = length / count
         phi = np.asarray(phi, dtype=float).copy()
@@ -412,17 +280,19 @@ class PathIntegrator:
 
     # -- dense rollout for the plan file ------------------------------------------
 
-    def trajectory(self, segments: Sequence[Segment]) -> Trajectory:
+    def trajectory(self, segments: Sequence[Segment], sample_spacing: float | None = None) -> Trajectory:
         """Dense samples of the whole motion (see :class:`Trajectory`).
 
         Each segment is integrated with one RK4 step between consecutive
-        samples (at most ``sample_spacing`` of joint motion, finer than the
-        planning step), so this is also the accurate reference rollout.
+        samples (at most ``sample_spacing`` of joint motion, default
+        ``options.sample_spacing``, finer than the planning step), so this is
+        also the accurate reference rollout.
 
         Raises:
             SingularPrimitive: A primitive becomes singular along the path.
         """
         self._check(segments)
+        spacing = self.options.sample_spacing if sample_spacing is None else sample_spacing
         n = self.arm.n
         phi = self.start.copy()
         t0 = 0.0
@@ -436,7 +306,7 @@ class PathIntegrator:
             if seg.primitive == 0:
                 t_seg, phi_seg, v_seg = np.array([0.0, seg.duration]), np.array([phi, phi]), np.zeros((2, n))
             else:
-                t_seg, phi_seg, v_seg = self._dense_segment(seg, phi)
+                t_seg, phi_seg, v_seg = self._dense_segment(seg, phi, spacing)
             # Join at the boundary: keep both samples only if the velocity jumps.
             if np.array_equal(v_seg[0], rates[-1]):
                 owner[-1] = k
@@ -472,15 +342,15 @@ class PathIntegrator:
             margin=margin,
         )
 
-    def _dense_segment(self, seg: Segment, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _dense_segment(self, seg: Segment, phi: np.ndarray, spacing: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Samples (time, joints, joint velocities) of one moving segment, from its start."""
         opts = self.options
         joints = list(self.primitive(seg.primitive).joints)
         smooth = opts.time_scaling == "smooth"
-        peak = _SMOOTH_PEAK_RATE if smooth else 1.0
+        peak = SMOOTH_PEAK_RATE if smooth else 1.0
         T = seg.duration
         # |d phi_i / d t| <= speed * peak, so this many intervals keep each under sample_spacing.
-        count = max(1, math.ceil(T * self._speed * peak / opts.sample_spacing - 1e-9))
+        count = max(1, math.ceil(T * self._speed * peak / spacing - 1e-9))
         u = np.linspace(0.0, 1.0, count + 1)
         if smooth:
             sigma, dsigma = smooth_profile(u)
@@ -494,7 +364,7 @@ class PathIntegrator:
         rate = self.rate_function(seg.primitive)
         k1 = rate(y, y, 0.0)
         out_v[0, joints] = np.multiply(k1, dsigma[0])
-        h_max = min(opts.max_step / self._speed, float(np.max(np.diff(tau))))
+        h_max = min(opts.step / self._speed, float(np.max(np.diff(tau))))
         for i in range(count):
             y, k1, _ = self._advance(seg.primitive, y, k1, tau[i + 1] - tau[i], h_max)
             out_phi[i + 1, joints] = y

@@ -1,0 +1,142 @@
+"""What every search idea shares: the problem, the options, the ledger and the memoised blackbox.
+
+A point of the search is ``(c, x)``: ``c`` the h signed primitive codes
+``P``, ``x`` the h durations ``T`` [s]. :meth:`SearchContext.evaluate` is the
+only way the ideas roll a point out: it is memoised (MADS re-evaluating a
+search point costs nothing), counted by the ledger, and it checks the path
+for collisions lazily, only for points that would improve the best feasible
+one (a dense pass costs tens of rollouts).
+
+The joint-limit constraint is ``g = limit_margin - margin(P, T) <= 0``, with
+``margin`` the smallest distance to a limit over every integration node
+[rad]; a singular primitive or a collision makes a point infeasible outright.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..options import PlannerOptions
+from ..problem import Evaluation, Problem
+from .ledger import Ledger
+
+#: A point of the search: (signed primitive codes P, durations T [s]).
+Point = tuple[tuple[int, ...], np.ndarray]
+#: ``progress(evaluations, best_error [m], elapsed [s])``.
+Progress = Callable[[int, float, float], None]
+
+
+def point_key(c: Sequence[int], x: np.ndarray) -> tuple:
+    """The memo key of a point: its codes and its durations rounded to 1e-12 s."""
+    return tuple(c), tuple(np.round(np.asarray(x, dtype=float), 12))
+
+
+def last_active_slot(c: Sequence[int]) -> int:
+    """Index of the last slot with a moving primitive, -1 if none."""
+    return max((i for i, code in enumerate(c) if code != 0), default=-1)
+
+
+@dataclass(eq=False)
+class SearchContext:
+    """State shared by the blackbox, the search ideas and the neighbourhood.
+
+    Attributes:
+        problem: The planning problem.
+        options: The planner options.
+        ledger: Counts every evaluation against ``options.max_evaluations``.
+        progress: Called when the best feasible error improves (and as a heartbeat).
+        memo: Evaluations by :func:`point_key`.
+        polished: Keys of points the polish would not improve (already polished).
+        collision_checked: Keys whose path was checked for collisions.
+        best_error: Best feasible error of all evaluations [m].
+        history: ``(evaluations, best error)`` whenever it improved.
+        h: Number of slots.
+        codes: The allowed signed codes (0 included).
+        lower, upper: Bounds of the durations [s].
+        target: Error at which the search stops: ``target_fraction * tolerance`` [m].
+        reserve: Slots the greedy construction leaves to the finishing step.
+    """
+
+    problem: Problem
+    options: PlannerOptions
+    ledger: Ledger
+    progress: Progress | None = None
+    memo: dict = field(default_factory=dict)
+    polished: set = field(default_factory=set)
+    collision_checked: set = field(default_factory=set)
+    best_error: float = math.inf
+    history: list = field(default_factory=list)
+    start_time: float = field(default_factory=time.perf_counter)
+
+    def __post_init__(self) -> None:
+        p = self.problem
+        self.h = p.segments
+        self.codes = p.allowed_primitives
+        self.lower = np.zeros(self.h)
+        self.upper = np.full(self.h, p.max_duration)
+        self.target = self.options.target_fraction * p.tolerance
+        self.reserve = min(3, max(0, self.h - 1))  # one slot per task dimension
+
+    @property
+    def elapsed(self) -> float:
+        """Seconds since the search started."""
+        return time.perf_counter() - self.start_time
+
+    def evaluate(self, c: Sequence[int], x: np.ndarray) -> Evaluation:
+        """One rollout of ``(c, x)``, memoised and counted.
+
+        Raises:
+            BudgetSpent: The budget is spent (memo hits still answer).
+        """
+        key = point_key(c, x)
+        found = self.memo.get(key)
+        if found is not None:
+            return found
+        self.ledger.spend("rollouts")
+        found = self.memo[key] = self.problem.evaluate(key[0], key[1])
+        if self.feasible(found) and found.error < self.best_error:
+            found = self.check_collision(key)
+            if self.feasible(found):
+                self.best_error = found.error
+                self.history.append((self.ledger.evaluations, found.error))
+                if self.progress is not None:
+                    self.progress(self.ledger.evaluations, found.error, self.elapsed)
+        return found
+
+    def check_collision(self, key: tuple) -> Evaluation:
+        """The memoised evaluation of ``key`` with its path checked for collisions (once)."""
+        found = self.memo[key]
+        if key not in self.collision_checked:
+            self.collision_checked.add(key)
+            self.ledger.note("collision_checks")
+            hit = self.problem.first_collision(*key)
+            if hit is not None:
+                found = self.memo[key] = dataclasses.replace(found, collision=hit)
+        return found
+
+    def constraint(self, e: Evaluation) -> float:
+        """``g = limit_margin - margin`` [rad]; feasible when <= 0 (inf if singular or colliding)."""
+        if e.singular is not None or e.collision is not None:
+            return math.inf
+        return self.options.limit_margin - e.margin
+
+    def feasible(self, e: Evaluation) -> bool:
+        """Within the limits' margin, not singular, no collision found."""
+        return self.constraint(e) <= 0.0
+
+    def merit(self, c: Sequence[int], x: np.ndarray) -> tuple[bool, float]:
+        """Sort key of a point: feasible first, then by error."""
+        e = self.evaluate(c, x)
+        return (not self.feasible(e), e.error)
+
+    def state_after(self, c: Sequence[int], x: np.ndarray, slots: int) -> np.ndarray:
+        """Joint values (n,) after the first ``slots`` slots of ``(c, x)``; costs one rollout."""
+        self.ledger.spend("rollouts")
+        segments = self.problem.to_segments(c[:slots], x[:slots])
+        return self.problem.integrator.end_state(segments).joints
