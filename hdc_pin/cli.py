@@ -47,6 +47,13 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--target", help="X,Y,Z: replaces the scenario's goal [m]")
     p.add_argument("--seed", type=int, help="planner seed (default: the scenario's)")
     p.add_argument("--max-evaluations", type=int, help="evaluation budget (default: the scenario's)")
+    p.add_argument(
+        "--mode",
+        choices=("auto", "slots", "long"),
+        help="planner: slots (MADS over planner.segments slots), long (long-horizon steering), "
+        "auto (slots, then steering when they stall); default: the scenario's planner.mode",
+    )
+    p.add_argument("--max-time", type=float, help="wall-time limit of the planner [s] (default: the scenario's planner.max_time)")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
 
     p = sub.add_parser("simulate", help="roll out a given primitive sequence and write a plan file")
@@ -112,16 +119,22 @@ def _positive(name: str, value: int | None, minimum: int) -> None:
 
 
 def _cmd_plan(args: argparse.Namespace) -> int:
-    from .planner import plan, terminal_progress
+    from .planner import explain, plan, terminal_progress
     from .problem import Problem
 
     _positive("--seed", args.seed, 0)
     _positive("--max-evaluations", args.max_evaluations, 1)
     target = _parse_target(args.target) if args.target else None
     problem = Problem.from_scenario(args.scenario, target=target)
+    options = problem.task.planner
+    if args.mode is not None:
+        options = options.replace(mode=args.mode)
+    if args.max_time is not None:
+        options = options.replace(max_time=args.max_time)  # checked: OptionError names planner.max_time
     show = not args.quiet
     progress = terminal_progress() if show and sys.stderr.isatty() else None
-    result = plan(problem, seed=args.seed, max_evaluations=args.max_evaluations, progress=progress)
+    result = plan(problem, seed=args.seed, max_evaluations=args.max_evaluations, options=options, progress=progress)
+    why = explain(result, problem)
     doc, _ = problem.write_plan(
         args.out,
         result.primitives,
@@ -133,6 +146,12 @@ def _cmd_plan(args: argparse.Namespace) -> int:
             "stop": result.stop,
             "planner_error": result.error,
             "counts": result.counts,
+            "mode": result.mode,
+            "arc": result.arc,
+            "segment_count": result.segment_count,
+            **({"compression": result.compression} if result.compression else {}),
+            **({"blocked": result.blocked} if result.blocked else {}),
+            **({"reason": why} if why else {}),
         },
     )
     status = doc["result"]["status"]
@@ -144,6 +163,11 @@ def _cmd_plan(args: argparse.Namespace) -> int:
             f"{doc['result']['attitude_deviation_max']:.3g} rad, {result.evaluations} evaluations, "
             f"{result.wall_time:.2f} s (stop: {result.stop})"
         )
+        print(f"{result.mode} plan: {result.segment_count} segments, joint arc {result.arc:.2f} rad", end="")
+        if result.compression:
+            c = result.compression
+            print(f" (before shortening: {c['segments_before']} segments, {c['arc_before']:.2f} rad)", end="")
+        print()
         if result.stop == "unreachable":
             print("the goal is farther from the system's fixed centre of mass than the arm can reach")
         elif status != "reached":
@@ -151,7 +175,10 @@ def _cmd_plan(args: argparse.Namespace) -> int:
                 "not every nearby point is reachable without reaction (README: 'What the reactionless set "
                 "allows'); try another start or a larger planner.max_evaluations"
             )
-        print("P:T = " + ",".join(f"{p}:{t:.4f}" for p, t in active))
+        if why:
+            print(f"why: {why}")
+        if len(active) <= 40:
+            print("P:T = " + ",".join(f"{p}:{t:.4f}" for p, t in active))
         print(f"wrote {args.out}")
     return 0 if status == "reached" else 1
 

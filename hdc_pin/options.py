@@ -29,7 +29,7 @@ from .exceptions import OptionError
 RATE_MODES = ("unit", "paper")
 TIME_SCALINGS = ("constant", "smooth")
 DIRECTIONS = ("both", "positive")
-PLANNER_MODES = ("slots",)
+PLANNER_MODES = ("auto", "slots", "long")
 
 Check = Callable[[str, Any], Any]
 O = TypeVar("O", bound="_Options")
@@ -252,7 +252,13 @@ class PlannerOptions(_Options):
     Attributes:
         seed: Seed of MADS's random generator (also drives the random restarts).
         max_evaluations: Budget: rollouts plus curve scans.
-        mode: ``"slots"``: MADS over the ``h`` slots with the structured search step.
+        max_time: Wall-time limit of one plan [s] (None: none).
+        mode: ``"slots"``: MADS over the ``h`` slots with the structured search
+            step; ``"long"``: long-horizon steering from the start
+            (:mod:`hdc_pin.search.steer`); ``"auto"``: slots, and when the slot
+            search stalls short of the goal, steering on from its best plan.
+        stall_evaluations: ``auto`` mode: the slot search has stalled when its best
+            feasible error has not fallen by 10 % over this many evaluations.
         target_fraction: Stop when the error is below this fraction of the goal
             tolerance (margin for the dense re-rollout of the plan).
         limit_margin: Required distance to the joint limits at the integration nodes [rad].
@@ -266,11 +272,26 @@ class PlannerOptions(_Options):
             search step's restarts may have used when it starts another one
             (at least one restart runs per search step).
         finish_trust: Largest first-order step of one slot in the tangent finish [rad].
+        long_first_order_step: Steering: largest first-order move [rad].
+        long_commutator_step: Steering: largest segment ``e`` of a commutator [rad].
+        long_candidates: Steering: predicted moves rolled out per iteration.
+        long_polish_candidates: Steering: improving moves window-polished per iteration, best first.
+        long_window: Steering: segments whose durations the window polish adjusts.
+        long_window_iterations: Steering: Levenberg-Marquardt steps of one window polish.
+        long_limit_zone: Steering merit: joints closer than this to a limit are penalised [rad].
+        long_limit_weight: Steering merit: weight of the joint-limit term [m/rad^2].
+        long_clearance_zone: Steering merit: bodies closer than this are penalised [m].
+        long_clearance_weight: Steering merit: weight of the clearance term [1/m].
+        long_waypoints: Steering: joint-space waypoints (end effector at the goal) tried when
+            the descent on the end-effector error stalls.
+        compress: Shorten a long plan once it reaches the goal (:mod:`hdc_pin.search.compress`).
     """
 
     seed: int = option(0, "planner.seed", integer(minimum=0))
     max_evaluations: int = option(20000, "planner.max_evaluations", integer(minimum=1))
-    mode: str = option("slots", "planner.mode", choice(*PLANNER_MODES))
+    max_time: float | None = option(None, "planner.max_time", optional(number(positive=True)))
+    mode: str = option("auto", "planner.mode", choice(*PLANNER_MODES))
+    stall_evaluations: int = option(1500, "planner.stall_evaluations", integer(minimum=1))
     target_fraction: float = option(0.5, "planner.target_fraction", number(positive=True, at_most=1.0))
     limit_margin: float = option(0.005, "planner.limit_margin", number(nonnegative=True))
     greedy: bool = option(True, "planner.greedy", boolean)
@@ -281,6 +302,18 @@ class PlannerOptions(_Options):
     extended_poll_limit: int | None = option(8, "planner.extended_poll_limit", optional(integer(minimum=1)))
     restart_share: float = option(0.5, "planner.restart_share", number(nonnegative=True, at_most=1.0))
     finish_trust: float = option(1.0, "planner.finish_trust", number(positive=True))
+    long_first_order_step: float = option(0.4, "planner.long_first_order_step", number(positive=True))
+    long_commutator_step: float = option(0.5, "planner.long_commutator_step", number(positive=True))
+    long_candidates: int = option(10, "planner.long_candidates", integer(minimum=1))
+    long_polish_candidates: int = option(3, "planner.long_polish_candidates", integer(minimum=1))
+    long_window: int = option(8, "planner.long_window", integer(minimum=1, maximum=64))
+    long_window_iterations: int = option(6, "planner.long_window_iterations", integer(minimum=0))
+    long_limit_zone: float = option(0.3, "planner.long_limit_zone", number(nonnegative=True))
+    long_limit_weight: float = option(0.02, "planner.long_limit_weight", number(nonnegative=True))
+    long_clearance_zone: float = option(0.02, "planner.long_clearance_zone", number(nonnegative=True))
+    long_clearance_weight: float = option(10.0, "planner.long_clearance_weight", number(nonnegative=True))
+    long_waypoints: int = option(4, "planner.long_waypoints", integer(minimum=0))
+    compress: bool = option(True, "planner.compress", boolean)
 
 
 def _string(key: str, value: Any) -> str:

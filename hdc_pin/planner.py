@@ -24,22 +24,27 @@ about as much as one rollout). Collision passes are counted apart.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import sys
+import time
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from .exceptions import BudgetSpent
+from .exceptions import BudgetSpent, SingularPrimitive
 from .mads import MadsOptions, MadsProgress, MadsResult, SearchState, minimize
 from .model import reach_bound
 from .options import PlannerOptions
 from .problem import Problem
 from .task import PlanningTask
 from .search import Counts, Ledger, SearchContext, SearchIdea, build_ideas
+from .rollout import Segment
+from .search.compress import compress
 from .search.context import Point, point_key
 from .search.neighbourhood import neighbours
+from .search.steer import Steering, SteerResult, arc_of
 
 
 @dataclass(frozen=True, eq=False)
@@ -63,6 +68,15 @@ class PlanResult:
         history: ``(evaluations, best error)`` whenever the best feasible error improved.
         counts: Flat counts for the plan file (:meth:`Counts.as_dict` and MADS's ``mads_*``).
         ledger: The typed evaluation counts.
+        mode: ``"slots"`` or ``"long"``: the planner that made the plan.
+        arc: Joint arc of the plan: the sum of its durations (unit rate mode: rad).
+        segment_count: Moving segments of the plan.
+        collision: The pair of bodies the plan comes too close with, if it does.
+        blocked: Long mode: what rejected the steering's candidates in its last
+            iterations (``{"limit wrist_3_joint": 12, "collision a-b": 3, "no_improvement": 40}``).
+        steer_iterations: Long mode: steering iterations.
+        compression: Long mode: ``segments_before``, ``arc_before``, ``segments_after``, ``arc_after``.
+        slot_error: Auto mode: the slot search's best error before steering on [m].
     """
 
     reached: bool
@@ -79,15 +93,27 @@ class PlanResult:
     history: tuple[tuple[int, float], ...]
     counts: dict
     ledger: Counts
+    mode: str = "slots"
+    arc: float = 0.0
+    segment_count: int = 0
+    collision: tuple[str, str] | None = None
+    blocked: dict = field(default_factory=dict)
+    steer_iterations: int = 0
+    compression: dict | None = None
+    slot_error: float | None = None
 
 
 class _MadsBlackbox:
     """MADS's view of the problem: the memoised evaluation, the constraint, the stop test."""
 
-    def __init__(self, ctx: SearchContext, ideas: list[SearchIdea]) -> None:
+    def __init__(self, ctx: SearchContext, ideas: list[SearchIdea], deadline: float | None, stall: bool) -> None:
         self.ctx = ctx
         self.ideas = ideas
+        self.deadline = deadline
+        self.stall = stall  # stop when the best error has not fallen by 10 % over stall_evaluations
         self.best_error = math.inf  # best feasible error among the points MADS has seen
+        self.reference = (0, math.inf)  # (evaluations, error) of the last 10 % improvement
+        self.stop: str | None = None
 
     def __call__(self, c: tuple, x: np.ndarray) -> tuple[float, list[float]]:
         ctx = self.ctx
@@ -118,7 +144,15 @@ class _MadsBlackbox:
         ctx = self.ctx
         if ctx.progress is not None:  # a heartbeat; the printer throttles itself
             ctx.progress(ctx.ledger.evaluations, ctx.best_error, ctx.elapsed)
-        return ctx.ledger.exhausted
+        if ctx.best_error < 0.9 * self.reference[1]:
+            self.reference = (ctx.ledger.evaluations, ctx.best_error)
+        if ctx.ledger.exhausted:
+            self.stop = "max_evaluations"
+        elif self.deadline is not None and time.perf_counter() >= self.deadline:
+            self.stop = "max_time"
+        elif self.stall and ctx.ledger.evaluations - self.reference[0] > ctx.options.stall_evaluations:
+            self.stop = "stalled"
+        return self.stop is not None
 
 
 def plan(
@@ -130,6 +164,12 @@ def plan(
     progress: Callable[[int, float, float], None] | None = None,
 ) -> PlanResult:
     """Plan a reactionless path to the problem's goal.
+
+    ``options.mode`` chooses the planner: ``"slots"`` (MADS over ``h`` slots),
+    ``"long"`` (long-horizon steering, :mod:`hdc_pin.search.steer`) or
+    ``"auto"`` (slots; when they stall short of the goal, steering on from
+    the best slot plan). A long plan that reaches the goal is then shortened
+    (:mod:`hdc_pin.search.compress`).
 
     Args:
         problem: The problem (task, model, goal).
@@ -151,7 +191,7 @@ def plan(
     if max_evaluations is not None:
         options = options.replace(max_evaluations=max_evaluations)
     ctx = SearchContext(problem, options, Ledger(options.max_evaluations), progress)
-    box = _MadsBlackbox(ctx, build_ideas())
+    deadline = None if options.max_time is None else ctx.start_time + options.max_time
     c0 = tuple(problem.initial_primitives)
     x0 = np.clip(np.asarray(problem.initial_durations, dtype=float), 0.0, problem.max_duration)
     distance = float(np.linalg.norm(problem.goal - problem.integrator.com_world))
@@ -159,6 +199,23 @@ def plan(
         # Provably out of reach from the fixed CoM: report the initial guess at once.
         ctx.evaluate(c0, x0)
         return _result(ctx, None, c0, x0, stop="unreachable")
+    prefix: tuple[Segment, ...] = ()
+    slots = None
+    if options.mode != "long":
+        slots = _plan_slots(ctx, c0, x0, deadline, stall=options.mode == "auto")
+        if slots.reached or options.mode == "slots" or slots.stop in ("max_evaluations", "max_time"):
+            return slots
+        if math.isfinite(slots.error) and slots.violation == 0.0:
+            prefix = tuple(Segment(p, t) for p, t in zip(slots.primitives, slots.durations) if p != 0 and t > 0.0)
+    with ctx.ledger.charge("steer"):
+        steered = Steering(ctx, deadline).run(prefix)
+    return _long_result(ctx, steered, slots)
+
+
+def _plan_slots(ctx: SearchContext, c0: tuple, x0: np.ndarray, deadline: float | None, stall: bool) -> PlanResult:
+    """MADS over the slots with the search ideas; stops at the target, the budget, the deadline or a stall."""
+    options = ctx.options
+    box = _MadsBlackbox(ctx, build_ideas(), deadline, stall)
     mads = minimize(
         box,
         c0,
@@ -177,7 +234,7 @@ def plan(
         ),
         callback=box.callback,
     )
-    stop = "max_evaluations" if mads.status == "stopped" else mads.status
+    stop = (box.stop or "max_evaluations") if mads.status == "stopped" else mads.status
     return _result(ctx, mads, tuple(int(v) for v in mads.categorical), np.asarray(mads.continuous), stop)
 
 
@@ -186,15 +243,29 @@ def plan_task(task: PlanningTask, **kwargs) -> PlanResult:
     return plan(Problem(task), **kwargs)
 
 
-def _result(ctx: SearchContext, mads: MadsResult | None, c: tuple, x: np.ndarray, stop: str) -> PlanResult:
+def _result(
+    ctx: SearchContext,
+    mads: MadsResult | None,
+    c: tuple,
+    x: np.ndarray,
+    stop: str,
+    mode: str = "slots",
+    extras: dict | None = None,
+) -> PlanResult:
+    """The result of the point ``(c, x)`` (evaluated from the start, collision-checked if feasible)."""
     x = np.asarray(x, dtype=float)
-    # MADS's best point is the best feasible one if any (search points pass through MADS too).
     key = point_key(c, x)
-    if key not in ctx.memo:
+    if key not in ctx.memo:  # the answer, not a search evaluation: not counted
         ctx.memo[key] = ctx.problem.evaluate(*key)
     best = ctx.check_collision(key) if ctx.feasible(ctx.memo[key]) else ctx.memo[key]
+    if ctx.feasible(best) and not ctx.problem.avoids_collisions:
+        try:  # the plan file samples the path densely; a singular primitive met only there is no plan
+            ctx.problem.trajectory(*key)
+        except SingularPrimitive as e:
+            best = ctx.memo[key] = dataclasses.replace(best, singular=e.primitive)
     reached = ctx.feasible(best) and best.error <= ctx.problem.tolerance
     counts = ctx.ledger.counts()
+    arc = float(sum(t for p, t in zip(c, x) if p != 0))
     return PlanResult(
         reached=reached,
         status="reached" if reached else "not_reached",
@@ -215,7 +286,61 @@ def _result(ctx: SearchContext, mads: MadsResult | None, c: tuple, x: np.ndarray
             **({} if mads is None else {f"mads_{k}": v for k, v in mads.counts.items()}),
         },
         ledger=counts,
+        mode=mode,
+        arc=arc,
+        segment_count=sum(1 for p, t in zip(c, x) if p != 0 and t > 0),
+        collision=None if best.collision is None else best.collision[1].pair,
+        **(extras or {}),
     )
+
+
+def _long_result(ctx: SearchContext, steered: SteerResult, slots: PlanResult | None) -> PlanResult:
+    """The result of a steered sequence, shortened first if it reaches the goal."""
+    segments = steered.segments
+    before = {"segments": len(segments), "arc": arc_of(segments)}
+    if ctx.options.compress and steered.stop == "target_reached":
+        with ctx.ledger.charge("compress"):
+            segments = compress(ctx, segments)
+    c = tuple(s.primitive for s in segments)
+    x = np.array([s.duration for s in segments])
+    extras = {
+        "blocked": dict(steered.blocked),
+        "steer_iterations": steered.iterations,
+        "compression": {
+            "segments_before": before["segments"],
+            "arc_before": before["arc"],
+            "segments_after": len(segments),
+            "arc_after": arc_of(segments),
+        },
+        "slot_error": None if slots is None else slots.error,
+    }
+    return _result(ctx, None, c, x, steered.stop, mode="long", extras=extras)
+
+
+def explain(result: PlanResult, problem: Problem) -> str:
+    """Why a plan did not reach its goal, with the evidence (one line); empty if it did."""
+    if result.reached:
+        return ""
+    if result.stop == "unreachable":
+        distance = float(np.linalg.norm(problem.goal - problem.integrator.com_world))
+        return (
+            f"the goal is {distance:.3f} m from the system's fixed centre of mass, farther than the arm can reach "
+            f"({reach_bound(problem.arm):.3f} m)"
+        )
+    if result.collision is not None:
+        return f"the best path comes closer than the collision margin between {result.collision[0]} and {result.collision[1]}"
+    reasons = {
+        "max_evaluations": f"the budget of {result.evaluations} evaluations was spent",
+        "max_time": f"the time limit (planner.max_time) was reached after {result.wall_time:.1f} s",
+    }
+    why = reasons.get(result.stop, "no move improved the plan any more")
+    blocked = [(k, v) for k, v in result.blocked.items() if k != "no_improvement"]
+    if blocked:
+        shown = ", ".join(f"{k.replace('limit ', 'joint limit of ')} ({v})" for k, v in blocked[:3])
+        why += f"; moves towards the goal were blocked by: {shown}"
+    elif result.mode == "slots" and result.stop != "max_evaluations":
+        why += "; try planner.mode = \"long\" or \"auto\""
+    return f"{why}; best error {result.error:.3g} m"
 
 
 def terminal_progress(stream=None, interval: float = 0.5) -> Callable[[int, float, float], None]:

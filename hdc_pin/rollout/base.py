@@ -149,8 +149,8 @@ class RolloutBackend(Protocol):
         """The primitive of a signed number ``+-i`` (raises ScenarioError out of range)."""
         ...
 
-    def end_state(self, segments: Sequence[Segment]) -> RolloutEnd:
-        """End point and joint-limit figures of ``segments`` from the start (limits at every node)."""
+    def end_state(self, segments: Sequence[Segment], start: np.ndarray | None = None) -> RolloutEnd:
+        """End point and joint-limit figures of ``segments`` from the start, or from joints ``start`` (limits at every node)."""
         ...
 
     def scan(self, phi: np.ndarray, signed_primitive: int, length: float) -> CurveScan:
@@ -161,8 +161,11 @@ class RolloutBackend(Protocol):
         """
         ...
 
-    def trajectory(self, segments: Sequence[Segment], sample_spacing: float | None = None) -> Trajectory:
-        """Dense samples of ``segments`` (at most ``sample_spacing``, default ``options.sample_spacing``)."""
+    def trajectory(
+        self, segments: Sequence[Segment], sample_spacing: float | None = None, start: np.ndarray | None = None
+    ) -> Trajectory:
+        """Dense samples of ``segments`` (at most ``sample_spacing``, default ``options.sample_spacing``),
+        from the start or from joints ``start``."""
         ...
 
     def joint_rate(self, phi: np.ndarray, signed_primitive: int) -> np.ndarray:

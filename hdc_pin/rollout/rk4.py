@@ -200,15 +200,15 @@ class PathIntegrator:
 
     # -- fast rollout for the planner ---------------------------------------------
 
-    def end_state(self, segments: Sequence[Segment]) -> RolloutEnd:
-        """Integrate ``segments`` from the start; end point and joint-limit figures.
+    def end_state(self, segments: Sequence[Segment], start: np.ndarray | None = None) -> RolloutEnd:
+        """Integrate ``segments`` from the start (or from joints ``start``); end point and joint-limit figures.
 
-        Limits are checked at every RK4 node of the whole path. A singular
-        primitive ends the path where it became singular.
+        Limits are checked at every RK4 node of the whole path (the first
+        node included). A singular primitive ends the path where it became singular.
         """
         self._check(segments)
         arm = self.arm
-        phi = self.start.tolist()
+        phi = (self.start if start is None else np.asarray(start, dtype=float)).tolist()
         lower, upper = self._lower, self._upper
         lo_seen = list(phi)
         hi_seen = list(phi)
@@ -280,13 +280,16 @@ class PathIntegrator:
 
     # -- dense rollout for the plan file ------------------------------------------
 
-    def trajectory(self, segments: Sequence[Segment], sample_spacing: float | None = None) -> Trajectory:
+    def trajectory(
+        self, segments: Sequence[Segment], sample_spacing: float | None = None, start: np.ndarray | None = None
+    ) -> Trajectory:
         """Dense samples of the whole motion (see :class:`Trajectory`).
 
         Each segment is integrated with one RK4 step between consecutive
         samples (at most ``sample_spacing`` of joint motion, default
         ``options.sample_spacing``, finer than the planning step), so this is
-        also the accurate reference rollout.
+        also the accurate reference rollout. ``start``: joints to start from
+        instead of the backend's start (time then starts at 0 there too).
 
         Raises:
             SingularPrimitive: A primitive becomes singular along the path.
@@ -294,7 +297,7 @@ class PathIntegrator:
         self._check(segments)
         spacing = self.options.sample_spacing if sample_spacing is None else sample_spacing
         n = self.arm.n
-        phi = self.start.copy()
+        phi = (self.start if start is None else np.asarray(start, dtype=float)).copy()
         t0 = 0.0
         times: list[float] = [0.0]
         joints: list[np.ndarray] = [phi.copy()]

@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..exceptions import SingularPrimitive
 from ..options import PlannerOptions
 from ..problem import Evaluation, Problem
 from .ledger import Ledger
@@ -61,6 +62,7 @@ class SearchContext:
         lower, upper: Bounds of the durations [s].
         target: Error at which the search stops: ``target_fraction * tolerance`` [m].
         reserve: Slots the greedy construction leaves to the finishing step.
+        rng: Seeded generator of the ideas that run outside MADS (the steering).
     """
 
     problem: Problem
@@ -82,6 +84,7 @@ class SearchContext:
         self.upper = np.full(self.h, p.max_duration)
         self.target = self.options.target_fraction * p.tolerance
         self.reserve = min(3, max(0, self.h - 1))  # one slot per task dimension
+        self.rng = np.random.default_rng(self.options.seed)  # the ideas outside MADS (MADS has its own)
 
     @property
     def elapsed(self) -> float:
@@ -115,9 +118,13 @@ class SearchContext:
         if key not in self.collision_checked:
             self.collision_checked.add(key)
             self.ledger.note("collision_checks")
-            hit = self.problem.first_collision(*key)
-            if hit is not None:
-                found = self.memo[key] = dataclasses.replace(found, collision=hit)
+            try:
+                hit = self.problem.first_collision(*key)
+            except SingularPrimitive as e:  # met at the dense steps only: the plan cannot be sampled
+                found = self.memo[key] = dataclasses.replace(found, singular=e.primitive)
+            else:
+                if hit is not None:
+                    found = self.memo[key] = dataclasses.replace(found, collision=hit)
         return found
 
     def constraint(self, e: Evaluation) -> float:
