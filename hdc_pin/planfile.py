@@ -172,11 +172,18 @@ def _array(doc: dict, key: str, shape: tuple[int | None, ...], path: Path) -> np
     return a
 
 
+def _is_number(value: Any) -> bool:
+    """A JSON number (int or float; a bool is not a number)."""
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
 def _joint_limits(doc: dict, n: int, path: Path) -> np.ndarray:
     """``robot.joint_limits`` (n, 2) [rad]; null stands for an unbounded side."""
     raw = _get(doc, "robot.joint_limits", list, path)
     if len(raw) != n or not all(isinstance(p, list) and len(p) == 2 for p in raw):
         raise PlanFileError(path, f"robot.joint_limits must hold {n} (lower, upper) pairs")
+    if not all(v is None or _is_number(v) for p in raw for v in p):
+        raise PlanFileError(path, "robot.joint_limits holds a value that is not a number or null")
     try:
         limits = np.array([[(-math.inf, math.inf)[k] if v is None else float(v) for k, v in enumerate(p)] for p in raw])
     except (TypeError, ValueError):
@@ -190,8 +197,10 @@ def load_plan(path: str | Path) -> Plan:
     """Read and validate a plan file.
 
     Raises:
-        PlanFileError: Missing, truncated or foreign file, another version,
-            inconsistent arrays, or a URDF that no longer exists.
+        PlanFileError: Missing, truncated or foreign file, not strict JSON
+            (``NaN``, ``Infinity``), nested too deeply, another version,
+            inconsistent arrays or values (see :func:`parse_plan`), or a URDF
+            that no longer exists.
     """
     path = Path(path)
     try:
@@ -201,14 +210,36 @@ def load_plan(path: str | Path) -> Plan:
     except (OSError, UnicodeDecodeError) as e:
         raise PlanFileError(path, f"cannot read plan file ({e})") from None
     try:
-        doc = json.loads(text)
+        doc = json.loads(text, parse_constant=_refuse_constant)
     except json.JSONDecodeError as e:
         raise PlanFileError(path, f"not valid JSON, truncated or corrupt ({e.msg} at line {e.lineno})") from None
-    return parse_plan(doc, path)
+    except _NonStrictJSON as e:
+        raise PlanFileError(path, f"not strict JSON: {e} is not a number (plan files hold finite numbers)") from None
+    except RecursionError:
+        raise PlanFileError(path, "not a plan file: JSON nested too deeply") from None
+    try:
+        return parse_plan(doc, path)
+    except RecursionError:  # a deep list inside a key that should hold numbers
+        raise PlanFileError(path, "not a plan file: JSON nested too deeply") from None
+
+
+class _NonStrictJSON(ValueError):
+    """A ``NaN``, ``Infinity`` or ``-Infinity`` token: Python's json reads them, strict JSON has none."""
+
+
+def _refuse_constant(token: str) -> None:
+    raise _NonStrictJSON(token)
 
 
 def parse_plan(doc: Any, path: str | Path) -> Plan:
     """Validate a plan document; ``path`` is where it lives (``robot.urdf`` is relative to it).
+
+    Beyond types and shapes it refuses what would make a check meaningless:
+    a version that is not the integer 1, non-numeric locked joint values, a
+    goal tolerance that is not a finite number > 0, a segment whose direction
+    does not go with its primitive (0 with 0 only), joints that move between
+    two samples of the same time, and ``trajectory.segment`` entries that are
+    not row numbers in order.
 
     Raises:
         PlanFileError: As :func:`load_plan`.
@@ -216,8 +247,9 @@ def parse_plan(doc: Any, path: str | Path) -> Plan:
     path = Path(path)
     if not isinstance(doc, dict) or doc.get("format") != FORMAT:
         raise PlanFileError(path, f"not an {FORMAT} file")
-    if doc.get("version") != VERSION:
-        raise PlanFileError(path, f"unsupported plan version {doc.get('version')!r} (this hdc-pin reads {VERSION})")
+    version = doc.get("version")
+    if type(version) is not int or version != VERSION:  # not 1.0, not true
+        raise PlanFileError(path, f"unsupported plan version {version!r} (this hdc-pin reads {VERSION})")
 
     joints = tuple(_get(doc, "robot.joints", list, path))
     if not joints or not all(isinstance(j, str) for j in joints):
@@ -228,6 +260,9 @@ def parse_plan(doc: Any, path: str | Path) -> Plan:
     if not urdf_path.is_file():
         raise PlanFileError(path, f"robot.urdf {str(urdf_path)!r} not found")
     locked = _get(doc, "robot.locked_joints", dict, path) if "locked_joints" in doc["robot"] else {}
+    for name, value in locked.items():
+        if not (_is_number(value) and math.isfinite(value)):
+            raise PlanFileError(path, f"robot.locked_joints[{name!r}] must be a finite number, got {value!r}")
     limits = _joint_limits(doc, n, path) if "joint_limits" in doc["robot"] else None
     disabled = _get(doc, "robot.disabled_collision_pairs", list, path) if "disabled_collision_pairs" in doc["robot"] else []
     if not all(isinstance(p, list) and len(p) == 2 and all(isinstance(v, str) for v in p) for p in disabled):
@@ -236,12 +271,18 @@ def parse_plan(doc: Any, path: str | Path) -> Plan:
     segments = []
     for k, row in enumerate(_get(doc, "segments", list, path)):
         try:
-            primitive, direction, duration = int(row["primitive"]), int(row["direction"]), float(row["duration"])
-        except (KeyError, TypeError, ValueError):
+            primitive, direction, duration = row["primitive"], row["direction"], row["duration"]
+        except (KeyError, TypeError):
             raise PlanFileError(path, f"segments[{k}] is malformed") from None
+        if not (type(primitive) is int and type(direction) is int and _is_number(duration)):
+            raise PlanFileError(path, f"segments[{k}] is malformed (primitive and direction integers, duration a number)")
         if primitive < 0 or direction not in (-1, 0, 1) or not math.isfinite(duration) or duration < 0:
             raise PlanFileError(path, f"segments[{k}] has invalid values")
-        segments.append(Segment(primitive * (direction or 1) if primitive else 0, duration))
+        if (primitive == 0) != (direction == 0):
+            raise PlanFileError(
+                path, f"segments[{k}] has invalid values: direction {direction} with primitive {primitive} (0 goes with 0 only)"
+            )
+        segments.append(Segment(primitive * direction, float(duration)))
 
     time = _array(doc, "trajectory.time", (None,), path)
     N = time.size
@@ -249,10 +290,26 @@ def parse_plan(doc: Any, path: str | Path) -> Plan:
         raise PlanFileError(path, "trajectory needs at least 2 samples")
     if np.any(np.diff(time) < 0):
         raise PlanFileError(path, "trajectory.time decreases")
+    joints_path = _array(doc, "trajectory.joints", (N, n), path)
+    still = np.flatnonzero((np.diff(time) == 0) & np.any(np.diff(joints_path, axis=0) != 0, axis=1))
+    if still.size:  # equal times only at a doubled boundary sample, whose joints are the same
+        i = int(still[0])
+        raise PlanFileError(path, f"trajectory.joints move in zero time between samples {i} and {i + 1} (t = {float(time[i])!r} s)")
     quaternions = _array(doc, "trajectory.base_orientation_xyzw", (N, 4), path)
     if np.any(np.abs(np.linalg.norm(quaternions, axis=1) - 1.0) > 1e-6):
         raise PlanFileError(path, "trajectory.base_orientation_xyzw holds quaternions that are not unit length")
-    segment_index = _array(doc, "trajectory.segment", (N,), path).astype(int) if "segment" in doc["trajectory"] else np.zeros(N, dtype=int)
+    segment_index = np.zeros(N, dtype=int)
+    if "segment" in doc["trajectory"]:
+        raw_index = _array(doc, "trajectory.segment", (N,), path)
+        rows = max(1, len(segments))  # a plan without segments has its two samples in "row" 0
+        if np.any(raw_index != np.round(raw_index)) or np.any(raw_index < 0) or np.any(raw_index >= rows):
+            raise PlanFileError(path, f"trajectory.segment must hold row numbers of segments, 0..{rows - 1}")
+        segment_index = raw_index.astype(int)
+        if np.any(np.diff(segment_index) < 0):
+            raise PlanFileError(path, "trajectory.segment decreases")
+    tolerance = _get(doc, "goal.tolerance", (int, float), path)
+    if not (math.isfinite(tolerance) and tolerance > 0):
+        raise PlanFileError(path, f"goal.tolerance must be a finite number > 0, got {tolerance!r}")
     return Plan(
         path=path,
         data=doc,
@@ -265,10 +322,10 @@ def parse_plan(doc: Any, path: str | Path) -> Plan:
         disabled_collision_pairs=tuple((a, b) for a, b in disabled),
         start=_array(doc, "start.joints", (n,), path),
         goal=_array(doc, "goal.position", (3,), path),
-        tolerance=float(_get(doc, "goal.tolerance", (int, float), path)),
+        tolerance=float(tolerance),
         segments=tuple(segments),
         time=time,
-        joints_path=_array(doc, "trajectory.joints", (N, n), path),
+        joints_path=joints_path,
         joint_velocities=_array(doc, "trajectory.joint_velocities", (N, n), path),
         base_position=_array(doc, "trajectory.base_position", (N, 3), path),
         base_orientation_xyzw=quaternions,
