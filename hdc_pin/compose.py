@@ -44,26 +44,66 @@ MOUNT_JOINT = "satellite_mount"
 #: Joint types whose axis Pinocchio uses.
 _AXIS_JOINTS = ("revolute", "continuous", "prismatic", "planar")
 
-def example_robot_names() -> list[str]:
-    """Names of the robots example-robot-data can load."""
+def _urdf_subpath(loader) -> str:
+    return os.path.join(loader.path, loader.urdf_subpath, loader.urdf_filename)
+
+
+def example_robot_aliases() -> dict[str, str]:
+    """Names example-robot-data gives another robot's URDF: ``{alias: the robot whose URDF it is}``.
+
+    Its ``ROBOTS`` table maps some names to a file of another robot (``"ur3"``
+    to the UR5's ``ur5_robot.urdf``; ``"talos_legs"`` to ``talos_reduced.urdf``,
+    which its loader then reduces, a step hdc-pin does not take: it reads the
+    URDF only). Of the names that share one URDF file, the file belongs to
+    the longest one its name starts with; the others are aliases. Names that
+    share a file none of them names are left alone.
+    """
     from example_robot_data.robots_loader import ROBOTS
 
-    return sorted(ROBOTS)
+    by_file: dict[str, list[str]] = {}
+    for name, loader in ROBOTS.items():
+        by_file.setdefault(_urdf_subpath(loader), []).append(name)
+    aliases = {}
+    for sub, names in by_file.items():
+        stem = Path(sub).stem.lower()
+        owners = [n for n in names if stem.startswith(n.lower())]
+        if len(names) > 1 and owners:
+            owner = max(owners, key=len)
+            aliases.update({n: owner for n in names if n != owner})
+    return aliases
+
+
+def example_robot_names() -> list[str]:
+    """Names of the robots example-robot-data can load, aliases of another robot's URDF left out."""
+    from example_robot_data.robots_loader import ROBOTS
+
+    aliases = example_robot_aliases()
+    return sorted(name for name in ROBOTS if name not in aliases)
 
 
 def example_robot_urdf(name: str) -> Path:
     """Path of an example-robot-data URDF by robot name (e.g. ``"ur5"``).
 
     Raises:
-        ScenarioError: Unknown name (the message lists the known ones).
+        ScenarioError: Unknown name (the message lists the known ones), or an
+            alias of another robot's URDF (:func:`example_robot_aliases`; the
+            message names the file and the robot it belongs to).
     """
     from example_robot_data.robots_loader import ROBOTS
     from example_robot_data.utils import getModelPath
 
     if name not in ROBOTS:
-        raise ScenarioError("robot.arm", f"unknown example-robot-data arm {name!r}; known: {', '.join(sorted(ROBOTS))}")
-    loader = ROBOTS[name]
-    sub = os.path.join(loader.path, loader.urdf_subpath, loader.urdf_filename)
+        raise ScenarioError("robot.arm", f"unknown example-robot-data arm {name!r}; known: {', '.join(example_robot_names())}")
+    sub = _urdf_subpath(ROBOTS[name])
+    owner = example_robot_aliases().get(name)
+    if owner is not None:
+        similar = [n for n in example_robot_names() if name in n and n != owner]
+        hint = f"; example-robot-data names with {name!r} in them: {', '.join(similar)}" if similar else ""
+        raise ScenarioError(
+            "robot.arm",
+            f"{name!r} is not a robot of its own in example-robot-data: it loads {sub}, the URDF of {owner!r}; "
+            f"write arm = {owner!r} for that robot, or urdf = \"...\" for a file of your own{hint}",
+        )
     return Path(getModelPath(sub)) / sub
 
 
@@ -117,6 +157,28 @@ def _read_xml(urdf: str | os.PathLike, source: str, what: str, label: str = "") 
     if root.tag != "robot":
         raise ModelError(source, f"{what}: root element is <{root.tag}>, expected <robot>")
     return root
+
+
+def mesh_files(urdf_text: str, folder: Path | None) -> list[Path]:
+    """The mesh files a URDF names (relative ones against ``folder``; ``package://`` names left out)."""
+    try:
+        root = ET.fromstring(urdf_text)
+    except ET.ParseError:
+        return []
+    meshes = []
+    for mesh in root.iter("mesh"):
+        name = mesh.get("filename", "")
+        if name.startswith("file://"):
+            name = name[len("file://") :]
+        if not name or "://" in name:
+            continue
+        path = Path(name)
+        if not path.is_absolute():
+            if folder is None:
+                continue
+            path = folder / path
+        meshes.append(path)
+    return meshes
 
 
 def compose_satellite_xml(

@@ -208,6 +208,28 @@ def _movable_joints(model: pin.Model) -> dict[str, int]:
     return {model.names[j]: j for j in range(2, model.njoints)}
 
 
+def _check_moved_mass(model: pin.Model, planned: set[int], source: str) -> None:
+    """Refuse a model whose planned joints move no mass (then ``H_bm = 0``: nothing reacts on the base).
+
+    Raises:
+        ModelError: Naming the links the planned joints move.
+    """
+    moved = set()
+    for j in range(2, model.njoints):
+        k = j
+        while k > 1 and k not in planned:
+            k = model.parents[k]
+        if k > 1:
+            moved.add(j)
+    if any(model.inertias[j].mass > 0 for j in moved):
+        return
+    links = [f.name for f in model.frames if f.type == pin.FrameType.BODY and f.parentJoint in moved]
+    shown = ", ".join(map(repr, links[:8])) + (", ..." if len(links) > 8 else "")
+    raise ModelError(
+        source, f"the links the planned joints move have no mass ({shown}); give them their <inertial> masses"
+    )
+
+
 def parse_controlled_axes(axes: str) -> str:
     """Validate ``controlled_axes`` (a non-empty subset of ``"xyz"``), sorted."""
     if not isinstance(axes, str) or not axes or any(a not in AXES for a in axes) or len(set(axes)) != len(axes):
@@ -225,6 +247,7 @@ def load_floating_arm(
     *,
     urdf_text: str | None = None,
     source: str | None = None,
+    limits_key: str = "robot.joint_limits_deg",
 ) -> FloatingArm:
     """Build the free-floating model of a URDF and select the planned joints.
 
@@ -241,10 +264,14 @@ def load_floating_arm(
         locked_values: Values of locked joints [rad or m], by name.
         urdf_text: The URDF as XML text instead of a file.
         source: Name of the URDF in error messages (default: its path).
+        limits_key: Name of ``joint_limits`` in error messages (the scenario's
+            key by default; a plan file's is ``robot.joint_limits``).
 
     Raises:
-        ModelError: Missing or malformed URDF, no movable joint, unsupported
-            joint type, fewer joints than a primitive needs.
+        ModelError: Missing or malformed URDF (see :func:`hdc_pin.compose.check_urdf`),
+            no movable joint, links moved by the joints that all have no mass,
+            a planned joint coupled by ``<mimic>``, unsupported joint type,
+            fewer joints than a primitive needs.
         FrameNotFound, JointNotFound, ScenarioError: Bad names or values.
     """
     path = None if urdf_path is None else Path(urdf_path).resolve()
@@ -270,6 +297,7 @@ def load_floating_arm(
                 raise JointNotFound(name, movable, reason)
         if len(set(names)) != len(names):
             raise ScenarioError("robot.joints", "lists a joint twice")
+    _check_moved_mass(model, {movable[name] for name in names}, source)
     for follower, leader in facts.mimic.items():  # a mimic joint moves with its leader: not independent
         for name in (follower, leader):
             if name in names:
@@ -297,10 +325,10 @@ def load_floating_arm(
         if len(joint_limits) == 1:  # one pair for every joint
             joint_limits = list(joint_limits) * len(names)
         if len(joint_limits) != len(names):
-            raise ScenarioError("robot.joint_limits", f"needs {len(names)} (lower, upper) pairs, got {len(joint_limits)}")
+            raise ScenarioError(limits_key, f"needs {len(names)} (lower, upper) pairs, got {len(joint_limits)}")
         limits = np.asarray(joint_limits, dtype=float)
         if limits.shape != (len(names), 2) or np.any(np.isnan(limits)) or np.any(limits[:, 0] >= limits[:, 1]):
-            raise ScenarioError("robot.joint_limits", "each pair must be numbers with lower < upper")
+            raise ScenarioError(limits_key, "each pair must be numbers with lower < upper")
         lower, upper = limits[:, 0].copy(), limits[:, 1].copy()
     if np.any(lower >= upper):
         bad = names[int(np.argmax(lower >= upper))]

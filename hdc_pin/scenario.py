@@ -70,7 +70,8 @@ def load_task(path: str | Path) -> PlanningTask:
     """Read and check a scenario file.
 
     Raises:
-        ScenarioError: Unreadable file, bad TOML, bad key or value.
+        ScenarioError: Unreadable file, not UTF-8, bad TOML (nested too deeply
+            included), bad key or value.
     """
     path = Path(path)
     try:
@@ -86,6 +87,8 @@ def load_task(path: str | Path) -> PlanningTask:
         raise ScenarioError(str(path), f"not a UTF-8 text file ({e.reason} at byte {e.start})") from e
     except tomllib.TOMLDecodeError as e:
         raise ScenarioError(str(path), f"malformed TOML ({e})") from e
+    except RecursionError:
+        raise ScenarioError(str(path), "malformed TOML (nested too deeply)") from None
     unknown = sorted(set(doc) - set(_KEYS))
     if unknown:
         raise ScenarioError(unknown[0], f"unknown table or key (known: {', '.join(sorted(_KEYS))})")
