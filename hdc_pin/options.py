@@ -72,11 +72,20 @@ def check_vector(key: str, value: Any, length: int | None = None) -> list[float]
     return [check_number(f"{key}[{i}]", v) for i, v in enumerate(value)]
 
 
-def number(*, positive: bool = False, nonnegative: bool = False, below: float | None = None, at_most: float | None = None) -> Check:
-    """Check: a finite number, optionally > 0 / >= 0, < ``below``, <= ``at_most``."""
+def number(
+    *,
+    positive: bool = False,
+    nonnegative: bool = False,
+    below: float | None = None,
+    at_most: float | None = None,
+    at_least: float | None = None,
+) -> Check:
+    """Check: a finite number, optionally > 0 / >= 0, >= ``at_least``, < ``below``, <= ``at_most``."""
 
     def check(key: str, value: Any) -> float:
         x = check_number(key, value, positive=positive, nonnegative=nonnegative)
+        if at_least is not None and not x >= at_least:
+            raise OptionError(key, f"must be >= {at_least:g}, got {value!r}")
         if below is not None and not x < below:
             raise OptionError(key, f"must be < {below:g}, got {value!r}")
         if at_most is not None and not x <= at_most:
@@ -183,22 +192,24 @@ class RolloutOptions(_Options):
     """How a primitive sequence is integrated (:mod:`hdc_pin.rollout`).
 
     Attributes:
-        step: Largest integration step, in joint motion [rad] (unit mode: arc).
+        step: Largest integration step, in joint motion [rad] (unit mode: arc); at least
+            1e-3 rad (the step is adaptive, so a finer bound only costs time).
         step_tolerance: Local error bound of one step [rad].
         rate_mode: ``"unit"`` (a duration is a joint arc [rad]) or ``"paper"`` (eq. 11).
         xi: The paper's constant ``xi`` (m_b + 1,) [rad/s], needed in paper mode.
         time_scaling: ``"constant"`` (the paper's constant ``xi``) or ``"smooth"``
             (rest to rest per segment, same path).
-        sample_spacing: Dense output: largest joint motion between samples [rad].
+        sample_spacing: Dense output: largest joint motion between samples [rad],
+            in [1e-4, 0.1] (the problem also bounds the samples of a whole trajectory).
         backend: The rollout backend (:func:`hdc_pin.rollout.available_backends`).
     """
 
-    step: float = option(0.1, "planner.step", number(positive=True))
+    step: float = option(0.1, "planner.step", number(positive=True, at_least=1e-3))
     step_tolerance: float = option(1e-9, "planner.step_tolerance", number(positive=True))
     rate_mode: str = option("unit", "planner.rate_mode", choice(*RATE_MODES))
     xi: tuple[float, ...] | None = option(None, "planner.xi", optional(numbers(nonempty=True)))
     time_scaling: str = option("constant", "planner.time_scaling", choice(*TIME_SCALINGS))
-    sample_spacing: float = option(0.01, "planner.sample_spacing", number(positive=True, at_most=0.1))
+    sample_spacing: float = option(0.01, "planner.sample_spacing", number(positive=True, at_least=1e-4, at_most=0.1))
     backend: str = option("rk4", "planner.backend", lambda key, value: _string(key, value))
 
     def __post_init__(self) -> None:
@@ -212,22 +223,23 @@ class SearchSpace(_Options):
     """The variables of the search: ``h`` slots of signed primitives ``P`` and durations ``T``.
 
     Attributes:
-        segments: h, the number of primitive slots.
+        segments: h, the number of primitive slots, 1..1000.
         primitives: Primitive numbers the planner may use (None: all).
         directions: ``"both"`` (``+-i``) or ``"positive"`` (``+i`` only, as in the paper).
-        max_duration: Upper bound of each duration [s] (None: one turn, ``2 pi`` rad of
+        max_duration: Upper bound of each duration [s], at most 1e6 (None: one turn, ``2 pi`` rad of
             joint motion at the rollout's speed).
-        initial_primitives: Initial guess P (h,), None: all 0 (stay).
-        initial_durations: Initial guess T (h,) [s], None: ``min(8, max_duration)`` each.
+        initial_primitives: Initial guess P (h,), None: all 0 (stay); an empty list is refused.
+        initial_durations: Initial guess T (h,) [s], None: ``min(8, max_duration)`` each;
+            an empty list is refused.
     """
 
-    segments: int = option(10, "planner.segments", integer(minimum=1))
+    segments: int = option(10, "planner.segments", integer(minimum=1, maximum=1000))
     primitives: tuple[int, ...] | None = option(None, "planner.primitives", optional(integers(minimum=1, nonempty=True)))
     directions: str = option("both", "planner.directions", choice(*DIRECTIONS))
-    max_duration: float | None = option(None, "planner.max_duration", optional(number(positive=True)))
-    initial_primitives: tuple[int, ...] | None = option(None, "planner.initial_primitives", optional(integers()))
+    max_duration: float | None = option(None, "planner.max_duration", optional(number(positive=True, at_most=1e6)))
+    initial_primitives: tuple[int, ...] | None = option(None, "planner.initial_primitives", optional(integers(nonempty=True)))
     initial_durations: tuple[float, ...] | None = option(
-        None, "planner.initial_durations", optional(numbers(nonnegative=True))
+        None, "planner.initial_durations", optional(numbers(nonnegative=True, nonempty=True))
     )
 
 

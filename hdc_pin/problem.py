@@ -31,11 +31,18 @@ from .momentum import check_free_axes_stay_still
 from .primitives import Primitive, rate_bound
 from .robot import load_robot
 from .rollout import RolloutBackend, Segment, Trajectory, make_rollout
+from .rollout.base import SMOOTH_PEAK_RATE
 from .scenario import load_task
 from .task import PlanningTask
 
 #: Joint motion between the samples of the collision check's coarse pass [rad].
 COARSE_SAMPLE_SPACING = 0.05
+#: Largest joint motion one segment may make [rad]: ``planner.max_duration`` times the
+#: rollout's joint speed. It bounds the nodes of one curve scan (``arc / planner.step``).
+MAX_SEGMENT_ARC = 100.0
+#: Largest number of dense samples of one trajectory (a plan file's size, the memory
+#: of a rollout): a sequence or a search space that could exceed it is refused.
+MAX_TRAJECTORY_SAMPLES = 200_000
 
 
 @dataclass(frozen=True, eq=False)
@@ -196,9 +203,9 @@ class Problem:
             raise ScenarioError("planner.primitives", f"primitive {bad[0]} out of range 1..{z}")
         signs = (1, -1) if space.directions == "both" else (1,)
         self.allowed_primitives = (0,) + tuple(s * i for i in chosen for s in signs)
-        self.max_duration = (
-            space.max_duration if space.max_duration is not None else 2 * math.pi / rate_bound(rollout.rate_mode, rollout.xi)
-        )
+        speed = rate_bound(rollout.rate_mode, rollout.xi)
+        self.max_duration = space.max_duration if space.max_duration is not None else 2 * math.pi / speed
+        self._check_cost(speed)
         self.urdf_path = arm.urdf_path
         self.initial_primitives, self.initial_durations = self._initial_guess()
 
@@ -233,6 +240,63 @@ class Problem:
     def primitives(self) -> tuple[Primitive, ...]:
         """The arm's primitives, numbered from 1."""
         return self.integrator.primitives
+
+    def _check_cost(self, speed: float) -> None:
+        """Refuse a search space whose longest paths would exceed the documented bounds.
+
+        Raises:
+            ScenarioError: One segment could move a joint more than
+                :data:`MAX_SEGMENT_ARC`, or ``h`` segments of ``max_duration``
+                would make more than :data:`MAX_TRAJECTORY_SAMPLES` dense samples.
+        """
+        arc = self.max_duration * speed
+        if not arc <= MAX_SEGMENT_ARC:
+            raise ScenarioError(
+                "planner.max_duration",
+                f"{self.max_duration:g} s lets one segment move a joint {arc:g} rad, more than {MAX_SEGMENT_ARC:g} rad",
+            )
+        samples = self.dense_samples_bound([self.max_duration] * self.segments)
+        if samples > MAX_TRAJECTORY_SAMPLES:
+            raise ScenarioError(
+                "planner.segments",
+                f"{self.segments} segments of up to {self.max_duration:g} s at planner.sample_spacing = "
+                f"{self.task.rollout.sample_spacing:g} rad could make more than {MAX_TRAJECTORY_SAMPLES} trajectory "
+                "samples; lower planner.segments or planner.max_duration, or raise planner.sample_spacing",
+            )
+
+    def dense_samples_bound(self, durations: Sequence[float]) -> int:
+        """An upper bound of the dense samples of segments of these durations [s] (:meth:`trajectory`)."""
+        rollout = self.task.rollout
+        rate = rate_bound(rollout.rate_mode, rollout.xi) * (SMOOTH_PEAK_RATE if rollout.time_scaling == "smooth" else 1.0)
+        total = 2
+        for t in durations:
+            intervals = t * rate / rollout.sample_spacing
+            if not intervals <= MAX_TRAJECTORY_SAMPLES:  # also inf: no need to count further
+                return MAX_TRAJECTORY_SAMPLES + 1
+            total += math.ceil(intervals) + 1
+        return total
+
+    def check_sequence(self, primitives: Sequence[int], durations: Sequence[float], key: str = "segments") -> None:
+        """Check a given sequence ``(P, T)`` before rolling it out (any primitive of the model).
+
+        Raises:
+            ScenarioError: ``key``: a primitive out of ``-z..z``, a negative or
+                non-finite duration, or more than :data:`MAX_TRAJECTORY_SAMPLES`
+                dense samples.
+        """
+        z = self.primitive_count
+        for k, (p, t) in enumerate(zip(primitives, durations), start=1):
+            if not -z <= p <= z:
+                raise ScenarioError(key, f"item {k}: primitive {p} out of range -{z}..{z}")
+            if not (math.isfinite(t) and t >= 0):
+                raise ScenarioError(key, f"item {k}: duration must be finite and >= 0, got {t}")
+        samples = self.dense_samples_bound(durations)
+        if samples > MAX_TRAJECTORY_SAMPLES:
+            raise ScenarioError(
+                key,
+                f"the durations (sum {math.fsum(durations):g} s) make more than {MAX_TRAJECTORY_SAMPLES} trajectory samples at "
+                f"planner.sample_spacing = {self.task.rollout.sample_spacing:g} rad",
+            )
 
     def _initial_guess(self) -> tuple[tuple[int, ...], tuple[float, ...]]:
         space = self.task.space
