@@ -19,7 +19,15 @@ kind. From the plan's samples alone (joints, joint velocities, times) it
 4. measures the base attitude deviation ``|log3 R(t)|`` [rad] (and per axis),
    the end effector from forward kinematics of the integrated pose against
    the plan's samples and the goal, the CoM drift, the joint-limit margin and
-   the smallest distance between non-adjacent collision bodies (coal).
+   the smallest distance between non-adjacent collision bodies (coal),
+5. cross-checks the plan's own records against the replay and the model
+   (``record_mismatches``): its segments (primitive numbers, the joints that
+   move and the time each segment spans), its recorded end effector, base
+   positions and result figures.
+
+A figure that is not finite (a plan whose samples make the replay diverge)
+is reported as ``null`` and its key listed in ``non_finite``, so the report
+is strict JSON and no check can pass on it.
 """
 
 from __future__ import annotations
@@ -34,6 +42,7 @@ from .collision import CollisionChecker
 from .model import FloatingArm, load_floating_arm
 from .momentum import solve_base_twist
 from .planfile import Plan
+from .primitives import enumerate_primitives
 
 _GAUSS = (0.5 - math.sqrt(3) / 6, 0.5 + math.sqrt(3) / 6)
 _MAGNUS = math.sqrt(3) / 12
@@ -74,6 +83,7 @@ def arm_of_plan(plan: Plan) -> FloatingArm:
         joints=plan.joints,
         joint_limits=limits,
         locked_values=plan.locked_joints,
+        limits_key="robot.joint_limits",
     )
 
 
@@ -89,6 +99,13 @@ def _hermite(p0: np.ndarray, p1: np.ndarray, v0: np.ndarray, v1: np.ndarray, dt:
 
 COLLISION_RESOLUTION = 0.05
 """[m] Distances are resolved exactly below this; above it verify only says "farther"."""
+
+RECORD_TOLERANCE_FRACTION = 0.1
+"""A recorded position (end effector, base) that differs from the replay's by more than
+this fraction of the plan's ``goal.tolerance`` is a record mismatch."""
+
+_STILL = 1e-12
+"""[rad or m] A joint that moves less than this between two samples does not move."""
 
 
 def _clearance_along(arm: FloatingArm, plan: Plan, max_checks: int | None) -> dict:
@@ -145,9 +162,11 @@ def replay_plan(plan: Plan, substeps: int = 1, collision_checks: int | None = No
         [rad/s], ``end_effector_error_to_goal`` [m], ``end_effector_error_to_plan_end``
         [m], ``end_effector_error_along_path_max`` [m], ``base_position_error_max`` [m],
         ``com_drift_max`` [m], ``joint_limit_margin`` [rad] and ``joint_limit_violation``
-        [rad], ``goal_reached`` (error to goal <= tolerance), and
+        [rad], ``goal_reached`` (error to goal <= tolerance),
         ``collision_distance_min`` [m] with its ``collision_pair`` over the pairs of
-        :class:`~hdc_pin.collision.CollisionChecker` (None without collision geometry).
+        :class:`~hdc_pin.collision.CollisionChecker` (None without collision geometry),
+        ``record_mismatches`` (:func:`record_mismatches`) and ``non_finite`` (the keys
+        whose figures were not finite and are None in the report).
     """
     if substeps < 1:
         raise ValueError("substeps must be >= 1")
@@ -172,50 +191,74 @@ def replay_plan(plan: Plan, substeps: int = 1, collision_checks: int | None = No
         com_drift[i] = np.linalg.norm(pin.centerOfMass(model, data, q) - com0)
         ee[i] = pin.updateFramePlacement(model, data, arm.ee_frame_id).translation
 
-    record(0)
-    for k in range(N - 1):
-        dt_total = t[k + 1] - t[k]
-        if dt_total > 0:
-            dt = dt_total / substeps
-            for j in range(substeps):
-                twists = []
-                for g in _GAUSS:
-                    s = (j + g) / substeps
-                    value, rate = _hermite(phi[k], phi[k + 1], dphi[k], dphi[k + 1], dt_total, s)
-                    arm.configuration(value, out=q)
-                    xi = solve_base_twist(arm, data, q, rate)
-                    w_max = max(w_max, float(np.linalg.norm(xi[3:])))
-                    twists.append(pin.Motion(xi))
-                bracket = twists[0].cross(twists[1]).vector
-                v[:6] = 0.5 * dt * (twists[0].vector + twists[1].vector) + _MAGNUS * dt * dt * bracket
-                q[:] = pin.integrate(model, q, v)  # moves the base only: v's arm part is zero
-        record(k + 1)
+    def step(k: int, j: int, dt_total: float) -> bool:
+        """One Magnus substep of interval ``k``; False when the replay stops being finite."""
+        nonlocal w_max
+        dt = dt_total / substeps
+        twists = []
+        for g in _GAUSS:
+            s = (j + g) / substeps
+            value, rate = _hermite(phi[k], phi[k + 1], dphi[k], dphi[k + 1], dt_total, s)
+            if not (np.all(np.isfinite(value)) and np.all(np.isfinite(rate))):
+                return False
+            arm.configuration(value, out=q)
+            xi = solve_base_twist(arm, data, q, rate)
+            if not np.all(np.isfinite(xi)):
+                return False
+            w_max = max(w_max, float(np.linalg.norm(xi[3:])))
+            twists.append(pin.Motion(xi))
+        bracket = twists[0].cross(twists[1]).vector
+        v[:6] = 0.5 * dt * (twists[0].vector + twists[1].vector) + _MAGNUS * dt * dt * bracket
+        if not np.all(np.isfinite(v)):
+            return False
+        q[:] = pin.integrate(model, q, v)  # moves the base only: v's arm part is zero
+        return bool(np.all(np.isfinite(q[:7])))
 
-    clearance = _clearance_along(arm, plan, max_checks=collision_checks)
-    deviation = np.linalg.norm(attitude_log, axis=1)
-    margin = float(np.min(arm.limit_margin(phi)))
-    error_to_goal = float(np.linalg.norm(ee[-1] - plan.goal))
-    report = {
-        "plan": str(plan.path),
-        "samples": int(N),
-        "substeps": substeps,
-        "duration": float(t[-1] - t[0]),
-        "attitude_deviation_max": float(deviation.max()),
-        "attitude_deviation_max_per_axis": np.abs(attitude_log).max(axis=0).tolist(),
-        "attitude_deviation_final": float(deviation[-1]),
-        "base_angular_velocity_max": w_max,
-        "end_effector_final": ee[-1].tolist(),
-        "end_effector_error_to_goal": error_to_goal,
-        "end_effector_error_to_plan_end": float(np.linalg.norm(ee[-1] - plan.end_effector_path[-1])),
-        "end_effector_error_along_path_max": float(np.linalg.norm(ee - plan.end_effector_path, axis=1).max()),
-        "base_position_error_max": float(np.linalg.norm(base_position - plan.base_position, axis=1).max()),
-        "com_drift_max": float(com_drift.max()),
-        "joint_limit_margin": margin,
-        "joint_limit_violation": max(0.0, -margin),
-        "tolerance": plan.tolerance,
-        "goal_reached": error_to_goal <= plan.tolerance,
-        **clearance,
-    }
+    record(0)
+    finite = True
+    with np.errstate(all="ignore"):  # a diverging replay is reported (non_finite), not warned about
+        for k in range(N - 1):
+            dt_total = t[k + 1] - t[k]
+            if finite and dt_total > 0:
+                for j in range(substeps):
+                    finite = step(k, j, dt_total)
+                    if not finite:
+                        break
+            if finite:
+                record(k + 1)
+            else:  # the base pose is lost from here on
+                attitude_log[k + 1 :] = base_position[k + 1 :] = ee[k + 1 :] = np.nan
+                com_drift[k + 1 :] = np.nan
+                w_max = math.nan
+                break
+
+        clearance = _clearance_along(arm, plan, max_checks=collision_checks)
+        deviation = np.linalg.norm(attitude_log, axis=1)
+        margin = float(np.min(arm.limit_margin(phi)))
+        error_to_goal = float(np.linalg.norm(ee[-1] - plan.goal))
+        report = {
+            "plan": str(plan.path),
+            "samples": int(N),
+            "substeps": substeps,
+            "duration": float(t[-1] - t[0]),
+            "attitude_deviation_max": float(deviation.max()),
+            "attitude_deviation_max_per_axis": np.abs(attitude_log).max(axis=0).tolist(),
+            "attitude_deviation_final": float(deviation[-1]),
+            "base_angular_velocity_max": w_max,
+            "end_effector_final": ee[-1].tolist(),
+            "end_effector_error_to_goal": error_to_goal,
+            "end_effector_error_to_plan_end": float(np.linalg.norm(ee[-1] - plan.end_effector_path[-1])),
+            "end_effector_error_along_path_max": float(np.linalg.norm(ee - plan.end_effector_path, axis=1).max()),
+            "base_position_error_max": float(np.linalg.norm(base_position - plan.base_position, axis=1).max()),
+            "com_drift_max": float(com_drift.max()),
+            "joint_limit_margin": margin,
+            "joint_limit_violation": max(0.0, -margin),
+            "tolerance": plan.tolerance,
+            "goal_reached": error_to_goal <= plan.tolerance,
+        }
+    report.update(clearance)
+    report["record_mismatches"] = record_mismatches(plan, arm, report)
+    report["non_finite"] = _null_non_finite(report)
     return Replay(
         time=t.copy(),
         attitude_deviation=deviation,
@@ -226,3 +269,107 @@ def replay_plan(plan: Plan, substeps: int = 1, collision_checks: int | None = No
         base_angular_velocity_max=w_max,
         report=report,
     )
+
+
+def _null_non_finite(report: dict) -> list[str]:
+    """Replace every non-finite number of ``report`` by None (in lists too); return their keys."""
+    keys = []
+    for key, value in report.items():
+        if isinstance(value, float) and not math.isfinite(value):
+            report[key] = None
+            keys.append(key)
+        elif isinstance(value, list) and any(isinstance(x, float) and not math.isfinite(x) for x in value):
+            report[key] = [None if isinstance(x, float) and not math.isfinite(x) else x for x in value]
+            keys.append(key)
+    return keys
+
+
+def record_mismatches(plan: Plan, arm: FloatingArm, report: dict) -> list[str]:
+    """Where the plan's own records disagree with the model or with the replay ``report``.
+
+    Checked: each ``segments[]`` row's primitive is one of the model's (and
+    its ``joints``, if given, are that primitive's); the durations add up to
+    the trajectory's span; with ``trajectory.segment``, only the row's
+    primitive's joints move in the samples of the row (none for a stay), and
+    those samples span the row's duration; ``trajectory.end_effector`` and
+    ``trajectory.base_position`` stay within :data:`RECORD_TOLERANCE_FRACTION`
+    of the goal tolerance of the replay, and so do ``result.end_effector`` and
+    ``result.position_error``; ``result.joint_limit_violation`` is the
+    replay's; ``result.status`` is ``"reached"`` only if the replay ends
+    within the tolerance and the limits. A non-finite figure never agrees.
+
+    Returns:
+        One line per mismatch (empty if the records agree).
+    """
+    out: list[str] = []
+    tol = RECORD_TOLERANCE_FRACTION * plan.tolerance
+    primitives = enumerate_primitives(arm)
+    z = len(primitives)
+    rows = plan.data.get("segments", [])
+    for k, seg in enumerate(plan.segments):
+        p = abs(seg.primitive)
+        if p > z:
+            out.append(f"segments[{k}].primitive is {p}; the model has primitives 1..{z}")
+            continue
+        names = list(primitives[p - 1].names) if p else []
+        recorded = rows[k].get("joints") if isinstance(rows[k], dict) else None
+        if recorded is not None and recorded != names:
+            out.append(f"segments[{k}].joints is {recorded}; primitive {p} is {names}")
+    moves = np.abs(np.diff(plan.joints_path, axis=0)) > _STILL  # (N - 1, n): which joint moves in each interval
+    owner = plan.segment_index[:-1]  # an interval belongs to the row of its first sample
+    dt = np.diff(plan.time)
+    total = math.fsum(seg.duration for seg in plan.segments)
+    span = float(plan.time[-1] - plan.time[0])
+    if plan.segments and not abs(span - total) <= 1e-9 * max(1.0, total):
+        out.append(f"the segments last {total:.6g} s; the trajectory spans {span:.6g} s")
+    indexed = "segment" in plan.data["trajectory"]  # without the column, samples cannot be told apart
+    for k, seg in enumerate(plan.segments if indexed else ()):
+        p = abs(seg.primitive)
+        mask = owner == k
+        span = float(dt[mask].sum())
+        if not abs(span - seg.duration) <= 1e-9 * max(1.0, seg.duration):
+            out.append(f"segments[{k}].duration is {seg.duration:.6g} s; its samples span {span:.6g} s")
+        if p > z:
+            continue
+        allowed = set(primitives[p - 1].joints) if p else set()
+        moved = [arm.joint_names[j] for j in np.flatnonzero(moves[mask].any(axis=0)) if j not in allowed]
+        if moved:
+            what = f"primitive {p} ({', '.join(primitives[p - 1].names)})" if p else "a stay (primitive 0)"
+            out.append(f"segments[{k}] is {what}, but joint {moved[0]!r} moves in its samples")
+    if not plan.segments and moves.any():
+        out.append("the plan has no segments, but its joints move")
+
+    for key, label in (("end_effector_error_along_path_max", "trajectory.end_effector"), ("base_position_error_max", "trajectory.base_position")):
+        d = report[key]
+        if not d <= tol:
+            out.append(f"{label} is up to {d:.3g} m from the replay's (more than {tol:.3g} m)")
+    result = plan.result if isinstance(plan.result, dict) else {}
+    if "end_effector" in result:
+        try:
+            recorded = np.asarray(result["end_effector"], dtype=float).reshape(3)
+        except (TypeError, ValueError):
+            recorded = np.full(3, np.nan)
+        d = float(np.linalg.norm(recorded - np.asarray(report["end_effector_final"], dtype=float)))
+        if not d <= tol:
+            out.append(f"result.end_effector is {d:.3g} m from the replayed end_effector_final (more than {tol:.3g} m)")
+    for key, replayed, limit in (
+        ("position_error", report["end_effector_error_to_goal"], tol),
+        ("joint_limit_violation", report["joint_limit_violation"], 1e-9),
+    ):
+        if key in result:
+            value = result[key]
+            d = abs(value - replayed) if isinstance(value, (int, float)) and not isinstance(value, bool) else math.nan
+            if not d <= limit:
+                out.append(f"result.{key} is {value!r}; the replay gives {replayed:.6g}")
+    if "status" in result:
+        status = result["status"]
+        if status not in ("reached", "not_reached"):
+            out.append(f"result.status is {status!r}, neither 'reached' nor 'not_reached'")
+        elif status == "reached" and not (
+            report["end_effector_error_to_goal"] <= plan.tolerance + tol and report["joint_limit_violation"] == 0.0
+        ):
+            out.append(
+                f"result.status is 'reached', but the replay ends {report['end_effector_error_to_goal']:.3g} m from the "
+                f"goal (tolerance {plan.tolerance:g} m) with a joint-limit violation of {report['joint_limit_violation']:.3g} rad"
+            )
+    return out
