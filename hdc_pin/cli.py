@@ -106,12 +106,30 @@ def _build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _positive(name: str, value: int | None, minimum: int) -> None:
+def _positive(name: str, value: int | None, minimum: int, maximum: int | None = None) -> None:
     if value is not None and value < minimum:
         raise ScenarioError(name, f"must be >= {minimum}, got {value}")
+    if value is not None and maximum is not None and value > maximum:
+        raise ScenarioError(name, f"must be <= {maximum}, got {value}")
+
+
+def _threshold(name: str, value: float | None) -> None:
+    """A verify threshold: finite and >= 0 (a NaN would turn its check off)."""
+    if value is not None and not (math.isfinite(value) and value >= 0):
+        raise ScenarioError(name, f"must be a finite number >= 0, got {value}")
+
+
+def _figure(value: float | None) -> str:
+    """A measured figure for a status line (``None``: the replay did not give a finite value)."""
+    return "not finite" if value is None else f"{value:.3g}"
+
+
+#: Largest ``verify --substeps``: the replay's cost grows with it, its accuracy no longer does.
+MAX_SUBSTEPS = 1000
 
 
 def _cmd_plan(args: argparse.Namespace) -> int:
+    from .plan_output import check_plan_outputs
     from .planner import plan, terminal_progress
     from .problem import Problem
 
@@ -119,6 +137,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     _positive("--max-evaluations", args.max_evaluations, 1)
     target = _parse_target(args.target) if args.target else None
     problem = Problem.from_scenario(args.scenario, target=target)
+    check_plan_outputs(problem, args.out)  # before planning: a bad --out costs nothing
     show = not args.quiet
     progress = terminal_progress() if show and sys.stderr.isatty() else None
     result = plan(problem, seed=args.seed, max_evaluations=args.max_evaluations, progress=progress)
@@ -141,7 +160,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         print(
             f"{status}: end-effector error {doc['result']['position_error']:.3g} m "
             f"(tolerance {problem.tolerance:g} m), attitude deviation (replay) "
-            f"{doc['result']['attitude_deviation_max']:.3g} rad, {result.evaluations} evaluations, "
+            f"{_figure(doc['result']['attitude_deviation_max'])} rad, {result.evaluations} evaluations, "
             f"{result.wall_time:.2f} s (stop: {result.stop})"
         )
         if result.stop == "unreachable":
@@ -174,14 +193,15 @@ def _cmd_figures(args: argparse.Namespace) -> int:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
+    from .plan_output import check_plan_outputs
     from .problem import Problem, parse_segments
 
     target = _parse_target(args.target) if args.target else None
     problem = Problem.from_scenario(args.scenario, target=target)
     segments = parse_segments(args.segments)
-    for seg in segments:  # any primitive of the model, whatever the planner settings allow
-        if seg.primitive != 0:
-            problem.integrator.primitive(seg.primitive)
+    # any primitive of the model, whatever the planner settings allow; a bounded trajectory
+    problem.check_sequence([s.primitive for s in segments], [s.duration for s in segments], key="--segments")
+    check_plan_outputs(problem, args.out)
     doc, report = problem.write_plan(
         args.out,
         [s.primitive for s in segments],
@@ -192,7 +212,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     print(
         f"wrote {args.out}: {result['status']}, end-effector error {result['position_error']:.3g} m, "
         f"joint-limit violation {result['joint_limit_violation']:.3g} rad, "
-        f"attitude deviation (replay) {result['attitude_deviation_max']:.3g} rad"
+        f"attitude deviation (replay) {_figure(result['attitude_deviation_max'])} rad"
     )
     return 0
 
@@ -215,20 +235,28 @@ def _cmd_verify(args: argparse.Namespace) -> int:
     from .planfile import load_plan
     from .verify import replay_plan
 
-    if args.substeps < 1:
-        raise ScenarioError("--substeps", f"must be >= 1, got {args.substeps}")
+    _positive("--substeps", args.substeps, 1, MAX_SUBSTEPS)
+    _threshold("--max-attitude-deviation", args.max_attitude_deviation)
+    _threshold("--max-position-error", args.max_position_error)
     from .verify import COLLISION_RESOLUTION
 
     if args.min_clearance is not None and not (math.isfinite(args.min_clearance) and args.min_clearance <= COLLISION_RESOLUTION):
         raise ScenarioError("--min-clearance", f"must be finite and <= {COLLISION_RESOLUTION} m, got {args.min_clearance}")
     plan = load_plan(args.plan)
     report = replay_plan(plan, substeps=args.substeps).report
-    print(json.dumps(report, indent=2))
+    print(json.dumps(report, indent=2, allow_nan=False))  # non-finite figures are null (listed in non_finite)
+
+    def exceeds(value: float | None, limit: float | None) -> bool:
+        """A check passes only on a finite value within its limit (None: not finite)."""
+        return limit is not None and not (value is not None and value <= limit)
+
     closest = report["collision_distance_min"]
     failed = (
-        (args.max_attitude_deviation is not None and report["attitude_deviation_max"] > args.max_attitude_deviation)
-        or (args.max_position_error is not None and report["end_effector_error_to_goal"] > args.max_position_error)
-        or (args.min_clearance is not None and closest is not None and closest < args.min_clearance)
+        bool(report["non_finite"])
+        or bool(report["record_mismatches"])
+        or exceeds(report["attitude_deviation_max"], args.max_attitude_deviation)
+        or exceeds(report["end_effector_error_to_goal"], args.max_position_error)
+        or (args.min_clearance is not None and closest is not None and not closest >= args.min_clearance)
     )
     return 1 if failed else 0
 

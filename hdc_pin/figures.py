@@ -43,8 +43,9 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Polygon
 
 from .exceptions import OptionError, OutputError, PlanFileError, SingularPrimitive
-from .files import write_atomically
+from .files import check_output_file, write_atomically
 from .model import FloatingArm
+from .plan_output import plan_file_inputs
 from .planfile import Plan, load_plan
 from .primitives import enumerate_primitives, rate_bound
 from .rollout import RolloutOptions, Segment, available_backends, make_rollout
@@ -554,7 +555,8 @@ def write_figures(plan: Plan | str | os.PathLike[str], out_dir: str | os.PathLik
     Raises:
         PlanFileError: Missing, corrupt or foreign plan file, or its URDF is gone.
         ModelError: The URDF cannot be loaded.
-        OutputError: ``out_dir`` cannot be created or written.
+        OutputError: ``out_dir`` is not a folder, cannot be created or written,
+            or a figure's name in it is a folder or an input (checked before drawing).
     """
     if not isinstance(plan, Plan):
         plan = load_plan(plan)
@@ -563,11 +565,14 @@ def write_figures(plan: Plan | str | os.PathLike[str], out_dir: str | os.PathLik
     rollout_options_of_plan(plan)  # bad input fails before anything is written
     arm = arm_of_plan(plan)
     out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise OutputError(out, "is not a folder")
+    inputs = plan_file_inputs(plan)
+    paths = [check_output_file(out / name, inputs) for name in FIGURE_NAMES]  # before any figure is drawn
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as e:
         raise OutputError(out, f"cannot create the output folder ({e.strerror or e})") from e
-    paths = [out / name for name in FIGURE_NAMES]
     return [
         figure_primitives(plan, arm, paths[0], dpi),
         figure_path(plan, arm, paths[1], dpi),

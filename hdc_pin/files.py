@@ -1,11 +1,21 @@
-"""Atomic file writes: every output of hdc-pin is either left as it was or replaced whole."""
+"""Output files: checked before any work is done, then written atomically.
+
+Every output of hdc-pin is either left as it was or replaced whole
+(:func:`write_atomically`). :func:`check_output_file` runs before the work
+that produces an output (planning, a replay, figures), so a path that cannot
+be written, or one that would overwrite an input, is refused at once with
+:class:`~hdc_pin.exceptions.OutputError`, and nothing is left behind.
+"""
 
 from __future__ import annotations
 
 import contextlib
 import os
 import tempfile
+from collections.abc import Iterable
 from pathlib import Path
+
+from .exceptions import OutputError
 
 
 def write_atomically(path: str | os.PathLike[str], data: str | bytes) -> None:
@@ -33,3 +43,68 @@ def write_atomically(path: str | os.PathLike[str], data: str | bytes) -> None:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
         raise
+
+
+def same_file(a: str | os.PathLike[str], b: str | os.PathLike[str]) -> bool:
+    """True if the two paths name one file (through links too, when both exist)."""
+    try:
+        return os.path.samefile(a, b)
+    except OSError:  # one of them does not exist (yet): compare the resolved names
+        return Path(a).resolve() == Path(b).resolve()
+
+
+def check_output_file(path: str | os.PathLike[str], inputs: Iterable[tuple[str, str | os.PathLike[str]]] = ()) -> Path:
+    """Check that :func:`write_atomically` can write ``path``, without leaving anything behind.
+
+    The target must not be a folder or another non-regular file (a device
+    would be replaced by a file), must not be one of ``inputs``, and its
+    folder must accept a new file. Missing parent folders are created for
+    the test and removed again (they are created for good by the write).
+
+    Args:
+        path: The output file.
+        inputs: ``(what, path)`` of the files the command reads (scenario,
+            URDF, SRDF, meshes, plan): none of them may be overwritten.
+
+    Returns:
+        ``path`` as a :class:`~pathlib.Path`.
+
+    Raises:
+        OutputError: Naming ``path`` and the reason.
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise OutputError(path, "is a folder, not a file")
+    if path.exists() and not path.is_file():
+        raise OutputError(path, "exists and is not a regular file")
+    for what, source in inputs:
+        if same_file(path, source):
+            raise OutputError(path, f"is an input file ({what}); it would be overwritten: choose another output name")
+    folder = path.parent
+    missing: list[Path] = []
+    while not folder.exists():
+        missing.append(folder)
+        if folder.parent == folder:
+            break
+        folder = folder.parent
+    if folder.exists() and not folder.is_dir():
+        raise OutputError(path, f"cannot create its folder: {folder} is not a folder")
+    created: list[Path] = []
+    try:
+        for new in reversed(missing):
+            try:
+                new.mkdir()
+            except OSError as e:
+                raise OutputError(path, f"cannot create the folder {new} ({e.strerror or e})") from None
+            created.append(new)
+        try:
+            fd, probe = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+            os.close(fd)
+            os.unlink(probe)
+        except OSError as e:
+            raise OutputError(path, f"cannot write in the folder {path.parent} ({e.strerror or e})") from None
+    finally:
+        for new in reversed(created):
+            with contextlib.suppress(OSError):
+                new.rmdir()
+    return path

@@ -63,7 +63,8 @@ with warnings.catch_warnings():  # meshcat 0.3.2 imports zmq.eventloop.ioloop, d
 from .exceptions import HdcPinError, ModelError, OutputError, PlanFileError, ViewerError
 from .figures import primitive_color, signed_label
 from .model import FloatingArm
-from .files import write_atomically
+from .files import check_output_file, write_atomically
+from .plan_output import plan_file_inputs
 from .planfile import Plan, load_plan
 from .verify import arm_of_plan
 
@@ -443,10 +444,12 @@ def write_replay_html(plan: Plan | str | os.PathLike[str], out: str | os.PathLik
     Raises:
         PlanFileError: Missing, corrupt or foreign plan, or its URDF is gone.
         ModelError: Meshes missing or unreadable.
-        OutputError: ``out`` cannot be written.
+        OutputError: ``out`` is a folder, an input (the plan, its URDF, a mesh)
+            or cannot be written; checked before the scene is built.
     """
-    text = static_html(_as_plan(plan), **options)
-    out = Path(out)
+    plan = _as_plan(plan)
+    out = check_output_file(out, plan_file_inputs(plan))  # before the scene is built
+    text = static_html(plan, **options)
     try:
         write_atomically(out, text)
     except OSError as e:

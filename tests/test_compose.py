@@ -39,7 +39,7 @@ def test_plan_carries_its_composed_urdf(tmp_path, capsys):
     out = tmp_path / "plans" / "ur5.json"
     assert main(["simulate", str(UR5_SCENARIO), "--segments", "1:0.3,-4:0.3", "--out", str(out)]) == 0
     doc = json.loads(out.read_text())
-    assert doc["robot"]["urdf"] == "ur5.urdf" and (out.parent / "ur5.urdf").is_file()
+    assert doc["robot"]["urdf"] == "ur5.robot.urdf" and (out.parent / "ur5.robot.urdf").is_file()
     capsys.readouterr()
     assert main(["verify", str(out)]) == 0
     report = json.loads(capsys.readouterr().out)
@@ -84,7 +84,7 @@ def test_custom_urdf_with_world_root_continuous_joint_and_tool(tmp_path):
     doc = json.loads((tmp_path / "plan.json").read_text())
     assert doc["result"]["status"] == "reached"
     assert doc["robot"]["joint_limits"][5] == [None, None]  # the continuous joint
-    assert (tmp_path / "plan.urdf").is_file()
+    assert (tmp_path / "plan.robot.urdf").is_file() and not (tmp_path / "plan.urdf").exists()
     from hdc_pin.planfile import load_plan
     from hdc_pin.verify import replay_plan
 
