@@ -81,6 +81,11 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("plan", type=Path)
     p.add_argument("--html", type=Path, help="write one HTML file that plays offline instead of serving")
     p.add_argument("--open", action="store_true", help="open the live viewer in a browser")
+    p.add_argument(
+        "--speed",
+        type=float,
+        help="plan seconds per second of playback (default: real time, or faster so that a plan longer than 30 s plays in 30 s)",
+    )
 
     p = sub.add_parser("figures", help="PNG figures of a plan (the paper's Figs. 1-3 and the attitude deviation)")
     p.add_argument("plan", type=Path)
@@ -205,7 +210,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
 def _cmd_replay(args: argparse.Namespace) -> int:
     from .viz import replay
 
-    out = replay(args.plan, args.html, open_browser=args.open)
+    out = replay(args.plan, args.html, open_browser=args.open, speed=args.speed)
     if out is not None:
         print(f"wrote {out}")
     return 0

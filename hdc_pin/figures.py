@@ -55,6 +55,9 @@ from .verify import arm_of_plan, replay_plan
 PRIMITIVE_PATH_LENGTH = 0.6
 #: Fig. 4: attitude deviations below this are drawn at it (log scale) [rad].
 ATTITUDE_FLOOR = 1e-18
+#: Figs. 3-4: segments labelled with their primitive up to this many; switch lines up to the next.
+MAX_LABELLED_SEGMENTS = 30
+MAX_MARKED_SWITCHES = 120
 #: A motion whose points all lie within this of one z plane is drawn in x-y only [m].
 PLANAR_TOLERANCE = 1e-6
 
@@ -485,10 +488,16 @@ def figure_path(plan: Plan, arm: FloatingArm, path: Path, dpi: int) -> Path:
 
 
 def _segment_bands(ax: Axes, spans: Sequence[tuple[float, float, int]], *, labels: bool) -> None:
-    """Background band per segment coloured by its primitive; label with the signed number."""
+    """Background band per segment coloured by its primitive; label with the signed number.
+
+    A long plan gets its bands only: labels up to :data:`MAX_LABELLED_SEGMENTS`
+    segments, dotted switch lines up to :data:`MAX_MARKED_SWITCHES`.
+    """
+    labels = labels and len(spans) <= MAX_LABELLED_SEGMENTS
+    lines = len(spans) <= MAX_MARKED_SWITCHES
     for k, (t0, t1, p) in enumerate(spans):
         ax.axvspan(t0, t1, color=primitive_color(p), alpha=0.15, linewidth=0, zorder=0)
-        if k > 0:
+        if k > 0 and lines:
             ax.axvline(t0, color="0.4", linewidth=0.8, linestyle=":", zorder=1)
         if labels:
             ax.text(0.5 * (t0 + t1), 1.01, signed_label(p), transform=ax.get_xaxis_transform(), ha="center",
@@ -513,7 +522,11 @@ def figure_joints(plan: Plan, path: Path, dpi: int) -> Path:
         ax.grid(True, alpha=0.3)
         ax.set_xlim(t[0], t[-1] if t[-1] > t[0] else t[0] + 1.0)
     ax_q.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=9, title="joint", title_fontsize=9)
-    ax_q.set_title("signed primitive per segment", fontsize=9, pad=18, color="0.3")
+    if len(spans) <= MAX_LABELLED_SEGMENTS:
+        ax_q.set_title("signed primitive per segment", fontsize=9, pad=18, color="0.3")
+    else:
+        arc = sum(t1 - t0 for t0, t1, _ in spans)
+        ax_q.set_title(f"{len(spans)} segments, {arc:.1f} s: bands coloured by primitive as in Fig. 2", fontsize=9, color="0.3")
     fig.suptitle("Joint angles and rates with the primitive switches (paper Fig. 3)", fontsize=12)
     return _save(fig, path, dpi)
 

@@ -44,7 +44,7 @@ from .rollout import Segment
 from .search.compress import compress
 from .search.context import Point, point_key
 from .search.neighbourhood import neighbours
-from .search.steer import Steering, SteerResult, arc_of
+from .search.steer import Steering, arc_of
 
 
 @dataclass(frozen=True, eq=False)
@@ -207,9 +207,7 @@ def plan(
             return slots
         if math.isfinite(slots.error) and slots.violation == 0.0:
             prefix = tuple(Segment(p, t) for p, t in zip(slots.primitives, slots.durations) if p != 0 and t > 0.0)
-    with ctx.ledger.charge("steer"):
-        steered = Steering(ctx, deadline).run(prefix)
-    return _long_result(ctx, steered, slots)
+    return _plan_long(ctx, prefix, deadline, slots)
 
 
 def _plan_slots(ctx: SearchContext, c0: tuple, x0: np.ndarray, deadline: float | None, stall: bool) -> PlanResult:
@@ -294,27 +292,72 @@ def _result(
     )
 
 
-def _long_result(ctx: SearchContext, steered: SteerResult, slots: PlanResult | None) -> PlanResult:
-    """The result of a steered sequence, shortened first if it reaches the goal."""
-    segments = steered.segments
-    before = {"segments": len(segments), "arc": arc_of(segments)}
-    if ctx.options.compress and steered.stop == "target_reached":
-        with ctx.ledger.charge("compress"):
-            segments = compress(ctx, segments)
+#: Times a long plan whose full path fails its final check is cut there and steered on.
+LONG_REPAIRS = 3
+
+
+def _plan_long(ctx: SearchContext, prefix: tuple[Segment, ...], deadline: float | None, slots: PlanResult | None) -> PlanResult:
+    """Steer from ``prefix`` (shortening a plan that reaches the goal); check the whole path, repair it.
+
+    The steering checks each change of the path from where it starts; the
+    whole path, rolled out from the start, is checked again at the end. Near
+    a singular configuration of a primitive its curve depends sharply on
+    where it starts, so the two can differ: the plan is then cut before the
+    first segment that fails and steered on from there (up to
+    :data:`LONG_REPAIRS` times).
+    """
+    compression = None
+    for _ in range(LONG_REPAIRS + 1):
+        with ctx.ledger.charge("steer"):
+            steered = Steering(ctx, deadline).run(prefix)
+        segments = list(steered.segments)
+        if ctx.options.compress and steered.stop == "target_reached":
+            before = (len(segments), arc_of(segments))
+            with ctx.ledger.charge("compress"):
+                segments = compress(ctx, segments)
+            compression = {
+                "segments_before": before[0],
+                "arc_before": before[1],
+                "segments_after": len(segments),
+                "arc_after": arc_of(segments),
+            }
+        cut = _first_fault(ctx, segments) if steered.stop == "target_reached" else None
+        if cut is None:
+            break
+        prefix = tuple(segments[:cut])
     c = tuple(s.primitive for s in segments)
     x = np.array([s.duration for s in segments])
     extras = {
         "blocked": dict(steered.blocked),
         "steer_iterations": steered.iterations,
-        "compression": {
-            "segments_before": before["segments"],
-            "arc_before": before["arc"],
-            "segments_after": len(segments),
-            "arc_after": arc_of(segments),
-        },
+        "compression": compression,
         "slot_error": None if slots is None else slots.error,
     }
     return _result(ctx, None, c, x, steered.stop, mode="long", extras=extras)
+
+
+def _first_fault(ctx: SearchContext, segments: list[Segment]) -> int | None:
+    """Index of the first segment where the whole path, from the start, fails (collision, singular
+    primitive, limits, or misses the goal at the end), or None if it passes."""
+    key = point_key([s.primitive for s in segments], [s.duration for s in segments])
+    e = ctx.memo[key] = ctx.memo.get(key) or ctx.problem.evaluate(*key)
+    if ctx.feasible(e):
+        e = ctx.check_collision(key)
+    if e.collision is not None:
+        ends = np.cumsum([s.duration for s in segments])
+        return int(np.searchsorted(ends, e.collision[0]))
+    if e.singular is not None or not ctx.feasible(e):
+        for k in range(len(segments)):  # the first segment whose dense rollout from the start fails
+            try:
+                end = ctx.problem.integrator.trajectory(segments[: k + 1])
+            except SingularPrimitive:
+                return k
+            if end.margin < ctx.options.limit_margin:
+                return k
+        return len(segments) - 1
+    if e.error > ctx.target:
+        return len(segments)  # it ends elsewhere than the steering's rollouts said: steer on from there
+    return None
 
 
 def explain(result: PlanResult, problem: Problem) -> str:

@@ -60,7 +60,7 @@ with warnings.catch_warnings():  # meshcat 0.3.2 imports zmq.eventloop.ioloop, d
     import meshcat.transformations as mtf
     from pinocchio.visualize import MeshcatVisualizer
 
-from .exceptions import HdcPinError, ModelError, OutputError, PlanFileError, ViewerError
+from .exceptions import ModelError, OptionError, OutputError, PlanFileError, ViewerError
 from .figures import primitive_color, signed_label
 from .model import FloatingArm
 from .files import check_output_file, write_atomically
@@ -72,6 +72,10 @@ from .verify import arm_of_plan
 FRAME_RATE = 30.0
 #: Most keyframes in one animation (long plans get a lower keyframe rate).
 MAX_FRAMES = 3000
+#: Most end-effector path points drawn (a long plan's path is thinned evenly).
+MAX_PATH_POINTS = 20000
+#: A plan longer than this [s] plays faster by default, in about this long.
+PLAYBACK_SECONDS = 30.0
 #: The only address the live server listens on.
 LOOPBACK = "127.0.0.1"
 #: meshcat's viewer (``main.min.js``, ``index.html``).
@@ -150,8 +154,9 @@ class SceneInfo:
 
     Attributes:
         frames: Number of animation keyframes.
-        frame_rate: Keyframes per second of plan time [1/s].
-        duration: Plan duration [s] (the animation plays in real time).
+        frame_rate: Keyframes per second of playback [1/s].
+        duration: Plan duration [s].
+        speed: Playback speed: plan seconds per second of playback.
         geometry_nodes: Viewer paths of the robot's visual objects.
         centre: (3,) world point placed at the viewer's origin [m].
         radius: Radius of the scene's bounding sphere [m].
@@ -160,9 +165,26 @@ class SceneInfo:
     frames: int
     frame_rate: float
     duration: float
+    speed: float
     geometry_nodes: tuple[str, ...]
     centre: np.ndarray
     radius: float
+
+
+def playback_speed(duration: float) -> float:
+    """The default playback speed of a plan of ``duration`` [s]: real time, or faster so that it plays in :data:`PLAYBACK_SECONDS`."""
+    return max(1.0, duration / PLAYBACK_SECONDS)
+
+
+def check_speed(speed: float) -> float:
+    """A playback speed: finite and > 0.
+
+    Raises:
+        OptionError: Any other value (key ``--speed``).
+    """
+    if not (isinstance(speed, (int, float)) and math.isfinite(speed) and speed > 0):
+        raise OptionError("--speed", f"must be a finite number > 0, got {speed!r}")
+    return float(speed)
 
 
 def animation_times(time: np.ndarray, frame_rate: float = FRAME_RATE, max_frames: int = MAX_FRAMES) -> np.ndarray:
@@ -227,6 +249,12 @@ def _sample_primitives(plan: Plan) -> np.ndarray:
     return primitives[index]
 
 
+def path_samples(count: int, most: int = MAX_PATH_POINTS) -> np.ndarray:
+    """Indices of the plan samples drawn as the end-effector path: all, or every k-th (first and last kept)."""
+    stride = max(1, math.ceil(count / most))
+    return np.unique(np.r_[np.arange(0, count, stride), count - 1])
+
+
 def _path_segments(points: np.ndarray, primitives: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Vertices (3, 2(N-1)) and colours of the line segments between consecutive samples."""
     starts, ends = points[:-1], points[1:]
@@ -244,6 +272,7 @@ def build_scene(
     visual_model: pin.GeometryModel | None = None,
     frame_rate: float = FRAME_RATE,
     max_frames: int = MAX_FRAMES,
+    speed: float | None = None,
     play: bool = True,
 ) -> SceneInfo:
     """Put the plan's robot, paths, goal and animation into a meshcat visualizer.
@@ -253,8 +282,9 @@ def build_scene(
         plan: The plan.
         arm: Its floating arm (default :func:`hdc_pin.verify.arm_of_plan`).
         visual_model: Its visual geometry (default :func:`load_visual_model`).
-        frame_rate: Keyframes per second of plan time.
+        frame_rate: Keyframes per second of playback.
         max_frames: Most keyframes.
+        speed: Plan seconds per second of playback (None: :func:`playback_speed`).
         play: Start playing the animation once loaded.
 
     Raises:
@@ -292,8 +322,8 @@ def build_scene(
     robot.display(q0)
 
     # End-effector path coloured by primitive, base origin path, goal.
-    primitives = _sample_primitives(plan)
-    vertices, colours = _path_segments(plan.end_effector_path, primitives)
+    shown = path_samples(plan.time.size)
+    vertices, colours = _path_segments(plan.end_effector_path[shown], _sample_primitives(plan)[shown])
     root["end_effector_path"].set_object(
         mg.LineSegments(mg.PointsGeometry(vertices, colours), mg.LineBasicMaterial(vertexColors=True, linewidth=3))
     )
@@ -308,11 +338,12 @@ def build_scene(
     root["start"].set_transform(mtf.translation_matrix(plan.end_effector_path[0]))
 
     # The motion: one clip per visual object, position and quaternion tracks.
-    times = animation_times(plan.time, frame_rate, max_frames)
+    speed = playback_speed(float(plan.time[-1] - plan.time[0])) if speed is None else check_speed(speed)
+    times = animation_times(plan.time, frame_rate / speed, max_frames)
     joints, base, quat = _sample_motion(plan, times)
     model, data = arm.model, arm.create_data()
     geom_data = visual_model.createData()
-    keys = ((times - times[0]) * frame_rate).tolist()  # in frames of the clip's fps: real time
+    keys = ((times - times[0]) * frame_rate / speed).tolist()  # in frames of the clip's fps: plan time / speed
     nodes = [robot.getViewerNodeName(g, pin.GeometryType.VISUAL) for g in visual_model.geometryObjects]
     positions = [[] for _ in nodes]
     quaternions = [[] for _ in nodes]
@@ -334,6 +365,7 @@ def build_scene(
         frames=int(times.size),
         frame_rate=frame_rate,
         duration=float(times[-1] - times[0]),
+        speed=speed,
         geometry_nodes=tuple(nodes),
         centre=centre,
         radius=radius,
@@ -404,15 +436,18 @@ def _legend_html(plan: Plan, info: SceneInfo) -> str:
         r, g, b = (int(255 * c) for c in primitive_color(p))
         items.append(f'<span class="swatch" style="background: rgb({r},{g},{b})"></span>{html.escape(signed_label(p))}')
     return (
-        f"<b>{html.escape(plan.path.name)}</b>: {len(plan.segments)} segments, {info.duration:.3g} s "
-        "(Open Controls &gt; Animations &gt; default: play, pause, reset, time)."
+        f"<b>{html.escape(plan.path.name)}</b>: {len(plan.segments)} segments, {info.duration:.3g} s"
+        + (f", played {info.speed:.3g}x faster" if info.speed != 1.0 else "")
+        + " (Open Controls &gt; Animations &gt; default: play, pause, reset, time)."
         f"<br>end-effector path by primitive:{''.join(items)}"
         f'<br><span class="swatch" style="background: #e01010; height: 8px; width: 8px"></span>goal '
         f'<span class="swatch" style="background: #202020; height: 8px; width: 8px"></span>start'
     )
 
 
-def static_html(plan: Plan | str | os.PathLike[str], *, frame_rate: float = FRAME_RATE, max_frames: int = MAX_FRAMES) -> str:
+def static_html(
+    plan: Plan | str | os.PathLike[str], *, frame_rate: float = FRAME_RATE, max_frames: int = MAX_FRAMES, speed: float | None = None
+) -> str:
     """The self-contained HTML replay of a plan (viewer JS and scene inlined; no network).
 
     Raises:
@@ -420,7 +455,7 @@ def static_html(plan: Plan | str | os.PathLike[str], *, frame_rate: float = FRAM
     """
     plan = _as_plan(plan)
     vis, window = recording_visualizer()
-    info = build_scene(vis, plan, frame_rate=frame_rate, max_frames=max_frames)
+    info = build_scene(vis, plan, frame_rate=frame_rate, max_frames=max_frames, speed=speed)
     viewer_js = (VIEWER_DIST / "main.min.js").read_text(encoding="utf-8")
     if "</script" in viewer_js.lower():  # would end the inline <script> early
         viewer_js = re.sub(r"</(script)", r"<\\/\1", viewer_js, flags=re.IGNORECASE)
@@ -439,7 +474,7 @@ def write_replay_html(plan: Plan | str | os.PathLike[str], out: str | os.PathLik
     Args:
         plan: A loaded plan or a plan file.
         out: The HTML file to write.
-        **options: ``frame_rate``, ``max_frames`` (see :func:`build_scene`).
+        **options: ``frame_rate``, ``max_frames``, ``speed`` (see :func:`build_scene`).
 
     Raises:
         PlanFileError: Missing, corrupt or foreign plan, or its URDF is gone.
@@ -613,6 +648,7 @@ def replay_live(
     out: TextIO | None = None,
     stop: threading.Event | None = None,
     on_ready: Callable[[ViewerServer], None] | None = None,
+    speed: float | None = None,
 ) -> None:
     """Serve the plan's replay on 127.0.0.1, print the URL and block until Ctrl-C (or ``stop``).
 
@@ -623,6 +659,7 @@ def replay_live(
         out: Where the URL is printed (default ``sys.stdout``).
         stop: Returns when this event is set (for scripts and tests).
         on_ready: Called with the server once the scene is loaded.
+        speed: Plan seconds per second of playback (None: :func:`playback_speed`).
 
     Raises:
         PlanFileError, ModelError: As :func:`write_replay_html`.
@@ -635,7 +672,7 @@ def replay_live(
     out = out or sys.stdout
     with ViewerServer(http_port=http_port) as server:
         try:
-            build_scene(server.visualizer(), plan, arm=arm, visual_model=visual_model)
+            build_scene(server.visualizer(), plan, arm=arm, visual_model=visual_model, speed=speed)
         except zmq.ZMQError as e:
             raise ViewerError(f"the server did not take the scene ({e})") from e
         print(f"meshcat replay of {plan.path} at {server.web_url} (Ctrl-C to stop)", file=out, flush=True)
@@ -652,14 +689,20 @@ def replay_live(
 
 
 def replay(
-    plan: str | os.PathLike[str] | Plan, html_out: str | os.PathLike[str] | None = None, *, open_browser: bool = False
+    plan: str | os.PathLike[str] | Plan,
+    html_out: str | os.PathLike[str] | None = None,
+    *,
+    open_browser: bool = False,
+    speed: float | None = None,
 ) -> Path | None:
-    """``hdc-pin replay PLAN [--html OUT.html]``: write the HTML file, or serve live until Ctrl-C.
+    """``hdc-pin replay PLAN [--html OUT.html] [--speed S]``: write the HTML file, or serve live until Ctrl-C.
 
     Returns:
         The HTML file written, or None after a live session.
     """
+    if speed is not None:
+        check_speed(speed)
     if html_out is not None:
-        return write_replay_html(plan, html_out)
-    replay_live(plan, open_browser=open_browser)
+        return write_replay_html(plan, html_out, speed=speed)
+    replay_live(plan, open_browser=open_browser, speed=speed)
     return None

@@ -19,6 +19,7 @@ those of :mod:`hdc_pin.rollout.base`.
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -137,6 +138,7 @@ class PathIntegrator:
         length: float,
         h_max: float,
         track=None,
+        nodes: list | None = None,
     ) -> tuple[list[float], tuple[float, ...], int]:
         """Integrate one primitive over ``length`` of its parameter with adaptive RK4.
 
@@ -148,6 +150,7 @@ class PathIntegrator:
             h_max: Largest step [same unit].
             track: Optional ``[mins, maxs]`` of the actuated values, updated in place
                 at every accepted node.
+            nodes: Optional list to which ``(t, y, k1)`` of every accepted node is appended.
 
         Returns:
             Values at the end, the rate there, and the number of rate evaluations.
@@ -187,6 +190,8 @@ class PathIntegrator:
                     raise SingularPrimitive(abs(signed_primitive), np.asarray(y))
                 t = length if last else t + h
                 y, k1 = y4, k5
+                if nodes is not None:
+                    nodes.append((t, y, k1))
                 if track is not None:
                     track[0] = list(map(min, track[0], y))
                     track[1] = list(map(max, track[1], y))
@@ -346,7 +351,14 @@ class PathIntegrator:
         )
 
     def _dense_segment(self, seg: Segment, phi: np.ndarray, spacing: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Samples (time, joints, joint velocities) of one moving segment, from its start."""
+        """Samples (time, joints, joint velocities) of one moving segment, from its start.
+
+        The segment is integrated with the planning steps (the nodes of
+        :meth:`end_state`, bit for bit), and each sample is one more RK4 step
+        from the node before it, so the samples follow the planning rollout
+        (a long sequence of them does not drift away from it) and its last
+        sample is the planning end point.
+        """
         opts = self.options
         joints = list(self.primitive(seg.primitive).joints)
         smooth = opts.time_scaling == "smooth"
@@ -360,16 +372,22 @@ class PathIntegrator:
             tau = T * sigma
         else:
             tau, dsigma = T * u, np.ones_like(u)
+        tau[-1] = T
         self.arm.configuration(phi, out=self.q_work)
+        y0 = [phi[j] for j in joints]
+        rate = self.rate_function(seg.primitive)
+        k0 = rate(y0, y0, 0.0)
+        nodes = [(0.0, y0, k0)]
+        self._advance(seg.primitive, y0, None, T, opts.step / self._speed, nodes=nodes)
+        node_times = [t for t, _, _ in nodes]
         out_phi = np.repeat(phi[None, :], count + 1, axis=0)
         out_v = np.zeros((count + 1, self.arm.n))
-        y = [phi[j] for j in joints]
-        rate = self.rate_function(seg.primitive)
-        k1 = rate(y, y, 0.0)
-        out_v[0, joints] = np.multiply(k1, dsigma[0])
-        h_max = min(opts.step / self._speed, float(np.max(np.diff(tau))))
-        for i in range(count):
-            y, k1, _ = self._advance(seg.primitive, y, k1, tau[i + 1] - tau[i], h_max)
-            out_phi[i + 1, joints] = y
-            out_v[i + 1, joints] = np.multiply(k1, dsigma[i + 1])
+        for i, target in enumerate(tau):
+            k = min(bisect.bisect_right(node_times, float(target)) - 1, len(nodes) - 1)
+            t_node, y, k1 = nodes[k]
+            gap = float(target) - t_node
+            if gap > 0.0:
+                y, k1, _ = self._advance(seg.primitive, y, k1, gap, gap)
+            out_phi[i, joints] = y
+            out_v[i, joints] = np.multiply(k1, dsigma[i])
         return T * u, out_phi, out_v

@@ -284,10 +284,13 @@ class Steering:
                 break
             states = self.states_along(_segments(codes, x), base)
             J = np.empty((residual.size, k))
-            for col in range(k):
-                moved = states[col + 1] + eps * self.rollout.joint_rate(states[col + 1], codes[col])
-                rest = _segments(codes[col + 1 :], x[col + 1 :])
-                J[:, col] = (self.residual(self.roll(rest, moved)) - residual) / eps
+            try:
+                for col in range(k):
+                    moved = states[col + 1] + eps * self.rollout.joint_rate(states[col + 1], codes[col])
+                    rest = _segments(codes[col + 1 :], x[col + 1 :])
+                    J[:, col] = (self.residual(self.roll(rest, moved)) - residual) / eps
+            except SingularPrimitive:  # a segment ends at a singular configuration: no derivative there
+                break
             accepted = False
             for _ in range(4):
                 JtJ = J.T @ J
