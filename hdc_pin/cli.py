@@ -115,6 +115,13 @@ def _build_parser() -> argparse.ArgumentParser:
     b.add_argument("--baseline-targets", type=int, default=10, help="random targets for NOMAD and random search")
     b.add_argument("--baseline-budget", type=int, default=2000, help="evaluations per run for NOMAD and random search")
     b.add_argument("--methods", default="hdc,nomad,rns,random", help="comma-separated subset of hdc,nomad,rns,random")
+    b.add_argument(
+        "--sweep",
+        action="store_true",
+        help="direction sweep instead: hdc-pin on 10 goal directions at each --distances from the start end effector, "
+        "each plan verified (default scenarios: the three spatial arms)",
+    )
+    b.add_argument("--distances", default="0.12,0.20", help="--sweep: comma-separated goal distances [m]")
     return parser
 
 
@@ -196,8 +203,8 @@ def _cmd_plan(args: argparse.Namespace) -> int:
             print("the goal is farther from the system's fixed centre of mass than the arm can reach")
         elif status != "reached":
             print(
-                "not every nearby point is reachable without reaction (README: 'What the reactionless set "
-                "allows'); try another start or a larger planner.max_evaluations"
+                "not every nearby point is reachable without reaction within these limits, this budget and "
+                "time (README: 'Beyond a few primitives')"
             )
         if why:
             print(f"why: {why}")
@@ -293,6 +300,16 @@ def _cmd_verify(args: argparse.Namespace) -> int:
     return 1 if failed else 0
 
 
+def _parse_distances(text: str) -> tuple[float, ...]:
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise ScenarioError("--distances", f"expected comma-separated distances in metres, got {text!r}") from None
+    if not values or not all(math.isfinite(v) and v > 0 for v in values):
+        raise ScenarioError("--distances", f"expected finite distances > 0, got {text!r}")
+    return values
+
+
 def _cmd_bench(args: argparse.Namespace) -> int:
     from . import bench
 
@@ -311,8 +328,16 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         print(f"  done: {json.dumps(row)}", file=sys.stderr, flush=True)
 
     scenarios = list(args.scenario or [])
-    if args.spatial:
+    if args.spatial or (args.sweep and not scenarios):
         scenarios += list(bench.SPATIAL_SCENARIOS)
+    if args.sweep:
+        distances = _parse_distances(args.distances)
+        rows = []
+        for scenario in scenarios:
+            rows += bench.bench_sweep(scenario, distances=distances, budget=args.budget, progress=progress)
+        summary = bench.summarize_sweep(rows)
+        print(json.dumps({"goals": rows, "summary": summary}, indent=2) if args.json else bench.format_sweep_table(summary))
+        return 0
     rows = []
     for scenario in scenarios or [None]:
         rows += bench.bench_planner(

@@ -271,6 +271,8 @@ class PlannerOptions(_Options):
             search stalls short of the goal, steering on from its best plan.
         stall_evaluations: ``auto`` mode: the slot search has stalled when its best
             feasible error has not fallen by 10 % over this many evaluations.
+        long_from_slots: ``auto`` mode: steer on from the stalled slot search's best
+            plan (True) or from the start (False).
         target_fraction: Stop when the error is below this fraction of the goal
             tolerance (margin for the dense re-rollout of the plan).
         limit_margin: Required distance to the joint limits at the integration nodes [rad].
@@ -304,6 +306,7 @@ class PlannerOptions(_Options):
     max_time: float | None = option(None, "planner.max_time", optional(number(positive=True)))
     mode: str = option("auto", "planner.mode", choice(*PLANNER_MODES))
     stall_evaluations: int = option(1500, "planner.stall_evaluations", integer(minimum=1))
+    long_from_slots: bool = option(True, "planner.long_from_slots", boolean)
     target_fraction: float = option(0.5, "planner.target_fraction", number(positive=True, at_most=1.0))
     limit_margin: float = option(0.005, "planner.limit_margin", number(nonnegative=True))
     greedy: bool = option(True, "planner.greedy", boolean)

@@ -44,7 +44,7 @@ from .rollout import Segment
 from .search.compress import compress
 from .search.context import Point, point_key
 from .search.neighbourhood import neighbours
-from .search.steer import Steering, arc_of
+from .search.steer import NO_WAYPOINT, Steering, arc_of
 
 
 @dataclass(frozen=True, eq=False)
@@ -205,7 +205,7 @@ def plan(
         slots = _plan_slots(ctx, c0, x0, deadline, stall=options.mode == "auto")
         if slots.reached or options.mode == "slots" or slots.stop in ("max_evaluations", "max_time"):
             return slots
-        if math.isfinite(slots.error) and slots.violation == 0.0:
+        if options.long_from_slots and math.isfinite(slots.error) and slots.violation == 0.0 and slots.collision is None:
             prefix = tuple(Segment(p, t) for p, t in zip(slots.primitives, slots.durations) if p != 0 and t > 0.0)
     return _plan_long(ctx, prefix, deadline, slots)
 
@@ -347,13 +347,15 @@ def _first_fault(ctx: SearchContext, segments: list[Segment]) -> int | None:
         ends = np.cumsum([s.duration for s in segments])
         return int(np.searchsorted(ends, e.collision[0]))
     if e.singular is not None or not ctx.feasible(e):
-        for k in range(len(segments)):  # the first segment whose dense rollout from the start fails
+        phi = ctx.problem.start
+        for k, seg in enumerate(segments):  # the first segment whose dense rollout fails, one after the other
             try:
-                end = ctx.problem.integrator.trajectory(segments[: k + 1])
+                path = ctx.problem.integrator.trajectory([seg], start=phi)
             except SingularPrimitive:
                 return k
-            if end.margin < ctx.options.limit_margin:
+            if path.margin < ctx.options.limit_margin:
                 return k
+            phi = path.joints[-1]
         return len(segments) - 1
     if e.error > ctx.target:
         return len(segments)  # it ends elsewhere than the steering's rollouts said: steer on from there
@@ -375,9 +377,15 @@ def explain(result: PlanResult, problem: Problem) -> str:
     reasons = {
         "max_evaluations": f"the budget of {result.evaluations} evaluations was spent",
         "max_time": f"the time limit (planner.max_time) was reached after {result.wall_time:.1f} s",
+        "max_length": f"the plan reached the longest a plan file holds ({result.arc:.0f} rad of joint arc)",
     }
     why = reasons.get(result.stop, "no move improved the plan any more")
-    blocked = [(k, v) for k, v in result.blocked.items() if k != "no_improvement"]
+    if NO_WAYPOINT in result.blocked:
+        why += (
+            "; no configuration within the joint limits and clear of collisions puts the end effector at the goal "
+            "(inverse kinematics from the last configuration and random ones): the goal is likely outside the workspace"
+        )
+    blocked = [(k, v) for k, v in result.blocked.items() if k not in ("no_improvement", NO_WAYPOINT)]
     if blocked:
         shown = ", ".join(f"{k.replace('limit ', 'joint limit of ')} ({v})" for k, v in blocked[:3])
         why += f"; moves towards the goal were blocked by: {shown}"

@@ -60,8 +60,8 @@ def test_plan_carries_its_composed_urdf(tmp_path, capsys):
             {"joints = [0.5, -1.2, 1.8, -2.0, -1.57, 0.0]": "joints = [0.5, -1.2, 3.01, 2.48, -1.57, 0.0]"},
             "start.joints: the robot collides with itself at the start (shoulder_link_0 and forearm_link_0",
         ),
-        ({"max_evaluations = 5000": "max_evaluations = 5000\ncollision_margin = -0.01"}, "planner.collision_margin: must be >= 0"),
-        ({"max_evaluations = 5000": 'max_evaluations = 5000\navoid_collisions = "yes"'}, "planner.avoid_collisions: must be true or false"),
+        ({"max_evaluations = 20000": "max_evaluations = 5000\ncollision_margin = -0.01"}, "planner.collision_margin: must be >= 0"),
+        ({"max_evaluations = 20000": 'max_evaluations = 5000\navoid_collisions = "yes"'}, "planner.avoid_collisions: must be true or false"),
     ],
 )
 def test_bad_composition_exit_2(replace, message, tmp_path, capsys):
@@ -108,10 +108,10 @@ def test_collision_margin_binds_the_planner(tmp_path):
     29.44 mm). Asking for 29.4 mm makes the planner find another path that keeps it."""
     from hdc_pin.planner import plan
 
-    free = Problem.from_scenario(_variant(tmp_path, **{"max_evaluations = 5000": "max_evaluations = 5000\navoid_collisions = false"}))
+    free = Problem.from_scenario(_variant(tmp_path, **{"max_evaluations = 20000": "max_evaluations = 5000\navoid_collisions = false"}))
     first = plan(free)
     assert first.reached and _path_clearance(free, first.primitives, first.durations) < 0.0294
-    constrained = Problem.from_scenario(_variant(tmp_path, **{"max_evaluations = 5000": "max_evaluations = 5000\ncollision_margin = 0.0294"}))
+    constrained = Problem.from_scenario(_variant(tmp_path, **{"max_evaluations = 20000": "max_evaluations = 5000\ncollision_margin = 0.0294"}))
     second = plan(constrained)
     assert second.reached and second.primitives != first.primitives
     assert _path_clearance(constrained, second.primitives, second.durations) >= 0.0294
@@ -123,14 +123,14 @@ def test_best_plan_returned_without_reaching_is_collision_free(tmp_path):
     it returns still keeps the margin: MADS's incumbent is collision-checked too."""
     from hdc_pin.planner import plan
 
-    problem = Problem.from_scenario(_variant(tmp_path, **{"max_evaluations = 5000": "max_evaluations = 300\ncollision_margin = 0.0294"}))
+    problem = Problem.from_scenario(_variant(tmp_path, **{"max_evaluations = 20000": "max_evaluations = 300\ncollision_margin = 0.0294"}))
     result = plan(problem)
     assert not result.reached
     assert _path_clearance(problem, result.primitives, result.durations) >= 0.0294
 
 
 def test_margin_the_start_does_not_keep_exit_2(tmp_path, capsys):
-    scenario = _variant(tmp_path, **{"max_evaluations = 5000": "max_evaluations = 5000\ncollision_margin = 0.05"})
+    scenario = _variant(tmp_path, **{"max_evaluations = 20000": "max_evaluations = 5000\ncollision_margin = 0.05"})
     assert main(["plan", str(scenario), "--out", str(tmp_path / "plan.json")]) == 2
     err = capsys.readouterr().err
     assert "planner.collision_margin: 0.05 m is more than the start keeps (satellite_0 and upper_arm_link_0" in err

@@ -82,7 +82,7 @@ def test_task_in_python_without_any_file_matches_the_scenario():
 
 def test_explicit_options_win_and_keyword_values_replace_fields():
     problem = Problem.from_scenario(ROOT / "scenarios" / "ur5_satellite.toml")
-    assert problem.task.planner.max_evaluations == 5000  # the scenario's
+    assert problem.task.planner.max_evaluations == 20000  # the scenario's
     far = problem.with_goal(problem.integrator.ee_start_world + [0.0, 0.0, -0.5])
     result = plan(far, options=PlannerOptions(seed=5, max_evaluations=40))
     assert result.seed == 5 and result.evaluations <= 40

@@ -55,6 +55,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..exceptions import BudgetSpent, SingularPrimitive
+from ..problem import MAX_TRAJECTORY_SAMPLES
 from ..rollout import RolloutEnd, Segment
 from .context import SearchContext
 from .ik import solve_ik
@@ -68,6 +69,10 @@ MIN_TRUST = 1e-3
 DIAGNOSIS_ITERATIONS = 20
 #: A joint-space waypoint counts as reached this close (2-norm over the joints) [rad].
 WAYPOINT_REACHED = 0.05
+#: The steering stops when its plan would need more than this share of the plan file's largest sample count.
+LENGTH_SHARE = 0.9
+#: The diagnosis key when no configuration with the end effector at the goal was found.
+NO_WAYPOINT = "no_inverse_kinematics"
 #: Progress is too slow when the residual fell by less than SLOW_GAIN over SLOW_ITERATIONS accepted moves.
 SLOW_ITERATIONS = 20
 SLOW_GAIN = 0.05
@@ -80,7 +85,8 @@ class SteerResult:
     Attributes:
         segments: The whole sequence (the prefix included).
         error: End-effector distance to the goal at its end [m] (from the incremental rollouts).
-        stop: ``"target_reached"``, ``"max_evaluations"``, ``"max_time"`` or ``"stalled"``.
+        stop: ``"target_reached"``, ``"max_evaluations"``, ``"max_time"``, ``"max_length"`` (the plan
+            would exceed the plan file's sample bound) or ``"stalled"``.
         iterations: Steering iterations run.
         blocked: What rejected candidates in the last iterations: ``{"limit joint_3": 12,
             "collision forearm_link_0-satellite_0": 4, "singular 7": 1, "no_improvement": 30}``.
@@ -339,6 +345,9 @@ class Steering:
                 if self.deadline is not None and time.perf_counter() >= self.deadline:
                     stop = "max_time"
                     break
+                if self.problem.dense_samples_bound([s.duration for s in sequence]) > LENGTH_SHARE * MAX_TRAJECTORY_SAMPLES:
+                    stop = "max_length"  # a longer plan could not be sampled into a plan file
+                    break
                 if self.waypoint is not None and float(np.linalg.norm(end.joints - self.waypoint)) <= WAYPOINT_REACHED:
                     self.waypoint, trust, log = None, 1.0, []  # at the waypoint: descend on the end-effector error again
                 iterations += 1
@@ -368,6 +377,8 @@ class Steering:
                 escapes += 1
                 waypoints = solve_ik(self.problem, end.joints, 0.5 * ctx.target, 2 * self.options.limit_margin, ctx.rng)
                 if len(waypoints) < escapes:
+                    if not waypoints:  # evidence: nothing within the limits and clear puts the end effector there
+                        self._recent.append(Counter({NO_WAYPOINT: 1}))
                     break
                 self.waypoint, trust = waypoints[escapes - 1], 1.0
                 log = []
