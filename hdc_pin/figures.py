@@ -487,7 +487,7 @@ def figure_path(plan: Plan, arm: FloatingArm, path: Path, dpi: int) -> Path:
     return _save(fig, path, dpi)
 
 
-def _segment_bands(ax: Axes, spans: Sequence[tuple[float, float, int]], *, labels: bool) -> None:
+def draw_segment_bands(ax: Axes, spans: Sequence[tuple[float, float, int]], *, labels: bool) -> None:
     """Background band per segment coloured by its primitive; label with the signed number.
 
     A long plan gets its bands only: labels up to :data:`MAX_LABELLED_SEGMENTS`
@@ -509,8 +509,8 @@ def figure_joints(plan: Plan, path: Path, dpi: int) -> Path:
     fig = _new_figure(11.0, 7.5)
     ax_q, ax_v = fig.subplots(2, 1, sharex=True)
     spans = segment_spans(plan)
-    _segment_bands(ax_q, spans, labels=True)
-    _segment_bands(ax_v, spans, labels=False)
+    draw_segment_bands(ax_q, spans, labels=True)
+    draw_segment_bands(ax_v, spans, labels=False)
     t = plan.time
     for k, name in enumerate(plan.joints):
         ax_q.plot(t, np.degrees(plan.joints_path[:, k]), linewidth=1.8, label=name, zorder=3)
@@ -536,7 +536,7 @@ def figure_attitude(plan: Plan, path: Path, dpi: int) -> Path:
     replay = replay_plan(plan)
     fig = _new_figure(10.0, 5.5)
     ax = fig.subplots()
-    _segment_bands(ax, segment_spans(plan), labels=True)
+    draw_segment_bands(ax, segment_spans(plan), labels=True)
     t = replay.time
     for k, axis in enumerate(_AXIS_NAMES):
         ax.semilogy(t, np.maximum(np.abs(replay.attitude_log[:, k]), ATTITUDE_FLOOR), linewidth=1.0, alpha=0.8,

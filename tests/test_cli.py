@@ -168,3 +168,21 @@ def test_bench_planner_rows(capsys):
     rows = json.loads(capsys.readouterr().out)
     assert [r["case"].split()[0] for r in rows] == [name for name in ("ur5_satellite", "panda_satellite", "kinova_satellite") for _ in (0, 1)]
     assert all(r["method"] == "rns" and r["budget"] == 20 for r in rows)
+
+
+def test_bench_planner_sweep(capsys):
+    """bench planner --sweep: ten directions per distance, every plan verified, a reason for each miss."""
+    argv = ["bench", "planner", "--sweep", "--scenario", str(PAPER_SCENARIO), "--distances", "0.2", "--budget", "300", "--json"]
+    assert main(argv) == 0
+    out = json.loads(capsys.readouterr().out)
+    goals, (summary,) = out["goals"], out["summary"]
+    assert len(goals) == 10 and summary["goals"] == 10 and summary["reached"] == sum(g["reached"] for g in goals)
+    assert all(abs(g["direction"][2]) == 0.0 for g in goals)  # the planar arm: directions in the x-y plane
+    for g in goals:
+        assert g["evaluations"] <= 300
+        if g["reached"]:
+            assert g["attitude_deviation"] <= 1e-8 and g["error"] <= 1e-3 and not g["reason"]
+        else:
+            assert g["reason"]
+    assert main(["bench", "planner", "--sweep", "--distances", "0,1"]) == 2
+    assert "--distances" in capsys.readouterr().err

@@ -188,3 +188,26 @@ def test_malformed_rollout_block(planar_plan, tmp_path):
     bad.write_text(json.dumps(doc))
     with pytest.raises(PlanFileError, match="rollout"):
         write_figures(bad, tmp_path / "out")
+
+
+def test_long_plan_figures_stay_readable(tmp_path):
+    """A plan of 200 segments: bands without per-segment labels, a title that says how many."""
+    from conftest import PAPER_SCENARIO, simulate_plan
+    from hdc_pin.figures import MAX_LABELLED_SEGMENTS, write_figures
+
+    segments = ",".join(f"{(k % 3) + 1 if k % 2 else -((k % 3) + 1)}:0.3" for k in range(200))
+    plan = simulate_plan(PAPER_SCENARIO, segments, tmp_path / "long.json")
+    paths = write_figures(plan, tmp_path / "figures")
+    assert len(paths) == 4 and all(p.stat().st_size > 10_000 for p in paths)
+    from matplotlib.figure import Figure
+
+    from hdc_pin.figures import MAX_MARKED_SWITCHES, draw_segment_bands, segment_spans
+
+    spans = segment_spans(load_plan(plan))
+    assert len(spans) == 200 > MAX_MARKED_SWITCHES > MAX_LABELLED_SEGMENTS
+    ax = Figure().subplots()
+    draw_segment_bands(ax, spans, labels=True)
+    assert len(ax.patches) == 200 and not ax.texts and not ax.lines  # bands only
+    ax = Figure().subplots()
+    draw_segment_bands(ax, spans[:10], labels=True)
+    assert len(ax.texts) == 10 and len(ax.lines) == 9  # a label per segment, a line per switch

@@ -145,3 +145,23 @@ def test_crossing_a_singular_configuration_ends_the_curve(planar_arm):
 
     wide = PathIntegrator(load_floating_arm(PLANAR_URDF, "ee", "z", joint_limits=[(-20.0, 20.0)]), PAPER_START)
     assert wide.scan(PAPER_START, -3, 30.0).stop == "singular"
+
+
+def test_dense_samples_follow_the_planning_nodes_over_long_sequences(ur5_arm, ur5_start):
+    """300 segments: the dense trajectory ends exactly where the planning rollout does (no drift), segment by
+    segment as well as in one go, while every sample stays within the integrator's accuracy of its curve."""
+    rng = np.random.default_rng(3)
+    segments = [Segment(int(c), float(t)) for c, t in zip(rng.choice([1, -1, 4, -4, 9, -9, 14, -14], 300), rng.uniform(0.02, 0.1, 300))]
+    integrator = PathIntegrator(ur5_arm, ur5_start)
+    end = integrator.end_state(segments)
+    dense = integrator.trajectory(segments)
+    np.testing.assert_array_equal(dense.joints[-1], end.joints)
+    phi = ur5_start.copy()
+    for seg in segments[:20]:  # from any start as well
+        phi_next = integrator.end_state([seg], start=phi).joints
+        np.testing.assert_array_equal(integrator.trajectory([seg], start=phi).joints[-1], phi_next)
+        phi = phi_next
+    # Samples within a segment sit one RK4 step from a node: against a 20x finer rollout of the first segments.
+    fine = PathIntegrator(ur5_arm, ur5_start, RolloutOptions(step=0.005, step_tolerance=1e-12))
+    reference = fine.trajectory(segments[:10])
+    np.testing.assert_allclose(dense.joints[: reference.time.size], reference.joints, atol=1e-8)

@@ -121,3 +121,13 @@ def test_bad_mode_exits_2(tmp_path, capsys):
     assert "--mode" in capsys.readouterr().err and not out.exists()
     assert main(["plan", str(PAPER_SCENARIO), "--max-time", "nan", "--out", str(out)]) == 2
     assert "planner.max_time: must be finite" in capsys.readouterr().err and not out.exists()
+
+
+def test_a_goal_outside_the_workspace_says_so():
+    """Beyond the stretched planar arm: the steering stalls, and inverse kinematics finds no configuration."""
+    problem = Problem.from_scenario(PAPER_SCENARIO, target=[3.7, 0.85, 0.0])
+    result = plan(problem)
+    assert not result.reached
+    assert "no configuration within the joint limits and clear of collisions puts the end effector at the goal" in explain(
+        result, problem
+    )

@@ -22,6 +22,7 @@ import pytest
 import umsgpack
 from PIL import Image
 
+import hdc_pin
 from hdc_pin.exceptions import ModelError, PlanFileError
 from hdc_pin.figures import OutputError, primitive_color
 from hdc_pin.planfile import load_plan
@@ -421,3 +422,27 @@ def test_replay_live_stops_on_ctrl_c(planar_plan):
     reader.join(timeout=5)
     assert "stopping the meshcat server" in "".join(lines)
     assert _refused("127.0.0.1", port)
+
+
+def test_long_plan_plays_faster_and_draws_a_thinned_path(tmp_path):
+    """A 120 s plan of 200 segments plays in 30 s by default (4x), any --speed on request; the path is thinned."""
+    from hdc_pin.viz import PLAYBACK_SECONDS, path_samples, playback_speed
+
+    from conftest import PAPER_SCENARIO, simulate_plan
+
+    segments = ",".join(f"{(k % 3) + 1 if k % 2 else -((k % 3) + 1)}:0.6" for k in range(200))
+    plan = load_plan(simulate_plan(PAPER_SCENARIO, segments, tmp_path / "long.json"))
+    assert plan.time[-1] == pytest.approx(120.0)
+    assert playback_speed(120.0) == pytest.approx(120.0 / PLAYBACK_SECONDS) and playback_speed(5.0) == 1.0
+    for speed, expected in ((None, 4.0), (10.0, 10.0)):
+        vis, window = recording_visualizer()
+        info = build_scene(vis, plan, speed=speed)
+        assert info.speed == pytest.approx(expected)
+        (animation,) = [c for c in _decoded(window) if c["type"] == "set_animation"]
+        clip = animation["animations"][0]["clip"]
+        last = clip["tracks"][0]["keys"][-1]["time"] / clip["fps"]
+        assert last == pytest.approx(120.0 / expected, abs=1e-9)  # seconds of playback
+    shown = path_samples(plan.time.size, most=1000)
+    assert shown[0] == 0 and shown[-1] == plan.time.size - 1 and shown.size <= 1001
+    with pytest.raises(hdc_pin.OptionError, match="--speed"):
+        build_scene(recording_visualizer()[0], plan, speed=0.0)
