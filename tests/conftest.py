@@ -9,6 +9,7 @@ import pytest
 
 from hdc_pin.compose import example_robot_urdf, mount_arm_on_box
 from hdc_pin.model import FloatingArm, load_floating_arm
+from hdc_pin.rollout import Segment
 
 ROOT = Path(__file__).resolve().parent.parent
 PLANAR_URDF = ROOT / "models" / "planar3_satellite.urdf"
@@ -17,6 +18,19 @@ PAPER_START = np.radians([15.0, 15.0, -25.0])
 #: UR5 on a 500 kg, 1.2 m cube satellite, mounted on its top face, and a start away from singularities.
 UR5_BASE = {"mass": 500.0, "size": (1.2, 1.2, 1.2), "mount_xyz": (0.0, 0.0, 0.6)}
 UR5_START = (0.3, -1.0, 1.2, -0.5, 0.8, 0.3)
+
+
+#: Rollout sequences of the planar arm and the UR5, with a stop and both signs.
+PLANAR_SEQUENCE = [Segment(1, 0.8), Segment(-2, 0.6), Segment(0, 2.0), Segment(3, 1.1), Segment(-1, 0.5)]
+UR5_SEQUENCE = [Segment(1, 0.4), Segment(-5, 0.3), Segment(9, 0.4), Segment(0, 1.0), Segment(-14, 0.3)]
+
+
+@pytest.fixture(params=["planar", "ur5"])
+def case(request, planar_arm, ur5_arm, ur5_start):
+    """(arm, start, sequence) of the planar arm and of the UR5."""
+    if request.param == "planar":
+        return planar_arm, PAPER_START, PLANAR_SEQUENCE
+    return ur5_arm, ur5_start, UR5_SEQUENCE
 
 
 @pytest.fixture(scope="session")

@@ -8,17 +8,8 @@ import pytest
 
 from hdc_pin.rollout import PathIntegrator, RolloutOptions, Segment
 
-from conftest import PAPER_START
+from conftest import PAPER_START, PLANAR_SEQUENCE
 
-PLANAR_SEQUENCE = [Segment(1, 0.8), Segment(-2, 0.6), Segment(0, 2.0), Segment(3, 1.1), Segment(-1, 0.5)]
-UR5_SEQUENCE = [Segment(1, 0.4), Segment(-5, 0.3), Segment(9, 0.4), Segment(0, 1.0), Segment(-14, 0.3)]
-
-
-@pytest.fixture(params=["planar", "ur5"])
-def case(request, planar_arm, ur5_arm, ur5_start):
-    if request.param == "planar":
-        return planar_arm, PAPER_START, PLANAR_SEQUENCE
-    return ur5_arm, ur5_start, UR5_SEQUENCE
 
 
 def _q_in_world(arm, phi, base_position):

@@ -50,7 +50,7 @@ import math
 import time
 from collections import Counter
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -84,7 +84,7 @@ class SteerResult:
 
     Attributes:
         segments: The whole sequence (the prefix included).
-        error: End-effector distance to the goal at its end [m] (from the incremental rollouts).
+        error: End-effector distance to the goal at its end [m] (a rollout of the whole sequence).
         stop: ``"target_reached"``, ``"max_evaluations"``, ``"max_time"``, ``"max_length"`` (the plan
             would exceed the plan file's sample bound) or ``"stalled"``.
         iterations: Steering iterations run.
