@@ -21,17 +21,53 @@ from .exceptions import (
 
 __version__ = "0.1.0"
 
-from .model import FloatingArm, load_floating_arm  # noqa: E402
-from .options import CollisionOptions, PlannerOptions, RolloutOptions, SearchSpace  # noqa: E402
-from .planfile import Plan, load_plan  # noqa: E402
-from .planner import PlanResult, plan, plan_task  # noqa: E402
-from .primitives import Primitive, enumerate_primitives  # noqa: E402
-from .problem import Evaluation, Problem  # noqa: E402
-from .robot import Bus, RobotSpec, load_robot  # noqa: E402
-from .rollout import PathIntegrator, Segment, Trajectory, available_backends, make_rollout  # noqa: E402
-from .scenario import load_task  # noqa: E402
-from .task import Goal, PlanningTask  # noqa: E402
-from .verify import replay_plan  # noqa: E402
+#: Public name -> the module that defines it. Imported on first use (PEP 562), so that
+#: ``import hdc_pin`` and ``hdc-pin --help`` do not load Pinocchio, scipy or yourdfpy.
+_LAZY = {
+    "FloatingArm": "model",
+    "load_floating_arm": "model",
+    "CollisionOptions": "options",
+    "PlannerOptions": "options",
+    "RolloutOptions": "options",
+    "SearchSpace": "options",
+    "Plan": "planfile",
+    "load_plan": "planfile",
+    "PlanResult": "planner",
+    "plan": "planner",
+    "plan_task": "planner",
+    "Primitive": "primitives",
+    "enumerate_primitives": "primitives",
+    "Evaluation": "problem",
+    "Problem": "problem",
+    "Bus": "robot",
+    "RobotSpec": "robot",
+    "load_robot": "robot",
+    "PathIntegrator": "rollout",
+    "Segment": "rollout",
+    "Trajectory": "rollout",
+    "available_backends": "rollout",
+    "make_rollout": "rollout",
+    "load_task": "scenario",
+    "Goal": "task",
+    "PlanningTask": "task",
+    "replay_plan": "verify",
+}
+
+
+def __getattr__(name: str):
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'hdc_pin' has no attribute {name!r}")
+    import importlib
+
+    value = getattr(importlib.import_module(f".{module}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
+
 
 __all__ = [
     "Bus",

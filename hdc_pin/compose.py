@@ -31,11 +31,14 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
+from typing import TYPE_CHECKING
 
 import numpy as np
-import yourdfpy
 
 from .exceptions import ModelError, ScenarioError
+
+if TYPE_CHECKING:
+    import yourdfpy
 from .files import write_atomically
 
 #: Name of the base link and of the joint that mounts the arm on it.
@@ -405,6 +408,8 @@ def check_urdf(urdf: str | bytes | os.PathLike | yourdfpy.URDF | yourdfpy.Robot,
 def _robot_of(urdf, source: str) -> yourdfpy.Robot:
     """The yourdfpy ``Robot`` of any input :func:`check_urdf` accepts (strict XML parse first:
     yourdfpy alone would go on with what a recovering parser makes of a broken file)."""
+    import yourdfpy  # here: it loads trimesh and scipy, a second of start-up the command line does not need
+
     if isinstance(urdf, yourdfpy.Robot):
         return urdf
     if isinstance(urdf, yourdfpy.URDF):
