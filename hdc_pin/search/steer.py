@@ -83,7 +83,8 @@ class SteerResult:
     """Outcome of :meth:`Steering.run`.
 
     Attributes:
-        segments: The whole sequence (the prefix included).
+        segments: The whole sequence (the prefix included); when the goal was not reached, the
+            one that came closest to it.
         error: End-effector distance to the goal at its end [m] (a rollout of the whole sequence).
         stop: ``"target_reached"``, ``"max_evaluations"``, ``"max_time"``, ``"max_length"`` (the plan
             would exceed the plan file's sample bound) or ``"stalled"``.
@@ -333,12 +334,15 @@ class Steering:
         states = [self.problem.start.copy()]
         stop, iterations, escapes = "stalled", 0, 0
         log: list[float] = []  # |residual| after each accepted move since the last switch
+        best = (math.inf, tuple(sequence))  # (end-effector error, sequence) closest to the goal so far
         try:
             states = self.states_along(sequence, states[0])
             end = self.roll([], states[-1])
             trust = 1.0
             while True:
                 error = float(np.linalg.norm(end.ee_world - self.problem.goal))
+                if error < best[0]:
+                    best = (error, tuple(sequence))
                 if error <= ctx.target:
                     stop = "target_reached"
                     break
@@ -387,6 +391,8 @@ class Steering:
         blocked: Counter = Counter()
         for tally in self._recent:
             blocked.update(tally)
+        if stop != "target_reached" and best[1] != tuple(sequence):
+            sequence = list(best[1])  # short of the goal: the closest the steering came (towards a waypoint it may move away)
         final = self.rollout.end_state(sequence) if sequence else None
         error = float(np.linalg.norm((final.ee_world if final else self.rollout.ee_start_world) - self.problem.goal))
         return SteerResult(tuple(sequence), error, stop, iterations, dict(blocked.most_common()))
