@@ -7,7 +7,8 @@ Once a steered sequence reaches the goal:
 2. *absorb*: each of the last ``long_window`` segments is removed, from
    the end backwards, where the polish of the durations of the segments
    after it brings the end effector back within the target, within the joint
-   limits and clear of collisions (checked on the changed part of the path).
+   limits and clear of collisions (checked on the changed part of the path),
+   with no more joint arc than before.
 
 Every trial is a counted rollout; the pass stops when the budget is spent,
 keeping what it has.
@@ -22,7 +23,7 @@ import numpy as np
 from ..exceptions import BudgetSpent
 from ..rollout import Segment
 from .context import SearchContext
-from .steer import Steering, append_segments
+from .steer import Steering, append_segments, arc_of
 
 def merged(segments: Sequence[Segment]) -> list[Segment]:
     """``segments`` with repeated primitives joined and opposite ones cancelled (the same path)."""
@@ -32,7 +33,7 @@ def merged(segments: Sequence[Segment]) -> list[Segment]:
 
 
 def compress(ctx: SearchContext, segments: Sequence[Segment]) -> list[Segment]:
-    """The shortened sequence (see the module docstring); never longer, still reaching the target."""
+    """The shortened sequence (see the module docstring): no more segments and no more arc, still reaching the target."""
     sequence = merged(segments)
     steering = Steering(ctx)
     try:
@@ -63,7 +64,7 @@ def _absorb(ctx: SearchContext, steering: Steering, sequence: list[Segment]) -> 
         if error <= ctx.target and np.isfinite(merit) and steering.path_fault(polished, start) is None:
             kept = sequence[:k]
             append_segments(kept, polished)
-            if len(kept) < len(sequence):
+            if len(kept) < len(sequence) and arc_of(kept) <= arc_of(sequence):
                 sequence = kept
                 del bases[k - base_index + 1 :]
                 bases.extend(steering.states_along(sequence[k:], bases[-1])[1:])
