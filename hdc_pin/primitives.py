@@ -133,6 +133,7 @@ def make_rate_function(
     direction: int,
     mode: str = "unit",
     xi: Sequence[float] | None = None,
+    reference: np.ndarray | None = None,
 ) -> RateFunction:
     """Fast rate of one signed primitive, for the integrator's inner loop.
 
@@ -142,7 +143,9 @@ def make_rate_function(
     tuple. It writes ``x`` into ``q_work`` (the other joints keep their
     values there: they are locked), calls ``pin.computeCentroidalMap`` once
     and evaluates the signed minors in closed form on Python floats, which
-    costs less than numpy's per-call overhead at these sizes. Arms with
+    costs less than numpy's per-call overhead at these sizes. ``reference``
+    is the configuration whose ``H^a`` scales the singularity test (default:
+    ``q_work`` as it is now). Arms with
     continuous joints, and ``m_b = 2``, take a numpy path (same result, slower).
 
     Raises (when called):
@@ -167,8 +170,9 @@ def make_rate_function(
         w = [s * float(v) for v in xi]
     number = primitive.number
 
-    # Singularity test: |n| against the entries of H^a at the reference configuration.
-    _, H_bm = compute_base_and_coupling_inertia(arm, data, q_work)
+    # Singularity test: |n| against the entries of H^a at the reference configuration (a fixed
+    # one, so that the test does not depend on where q_work happens to be when this is built).
+    _, H_bm = compute_base_and_coupling_inertia(arm, data, q_work if reference is None else reference)
     scale = max(float(np.abs(H_bm[[r - 3 for r in rows]]).max()), 1e-300)
     singular_below2 = (SINGULAR_RELATIVE_TOLERANCE * scale**m) ** 2
 

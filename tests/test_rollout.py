@@ -156,3 +156,20 @@ def test_dense_samples_follow_the_planning_nodes_over_long_sequences(ur5_arm, ur
     fine = PathIntegrator(ur5_arm, ur5_start, RolloutOptions(step=0.005, step_tolerance=1e-12))
     reference = fine.trajectory(segments[:10])
     np.testing.assert_allclose(dense.joints[: reference.time.size], reference.joints, atol=1e-8)
+
+
+def test_singularity_test_does_not_depend_on_where_rate_functions_were_built(ur5_arm, ur5_start, monkeypatch):
+    """A rate function first built away from the start (a scan, a tangent, a rollout from another
+    state) tests singularity against the same scale: rollouts do not depend on what came before,
+    which problems shared between goals and worker processes rely on."""
+    import hdc_pin.primitives as primitives
+
+    monkeypatch.setattr(primitives, "SINGULAR_RELATIVE_TOLERANCE", 0.01)  # a threshold these curves come near
+    away = ur5_start + np.array([0.4, -0.3, 0.5, 0.2, -0.6, 0.3])
+    fresh, used = PathIntegrator(ur5_arm, ur5_start), PathIntegrator(ur5_arm, ur5_start)
+    segments = [Segment(code, 1.5) for code in (1, -3, 7, 12, -14)]
+    for seg in segments:
+        used.end_state([seg], start=away)  # builds every rate function at another configuration
+    a, b = fresh.end_state(segments), used.end_state(segments)
+    assert a.singular == b.singular
+    np.testing.assert_array_equal(a.joints, b.joints)

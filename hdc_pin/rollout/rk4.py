@@ -54,6 +54,7 @@ class PathIntegrator:
         self.start = np.asarray(self.start, dtype=float).copy()
         self.data = self.arm.create_data()
         self.q_work = self.arm.configuration(self.start)
+        self._q_start = self.q_work.copy()  # the reference of every rate function's singularity test
         self.primitives: tuple[Primitive, ...] = enumerate_primitives(self.arm)
         ee, com = ee_and_com_in_base(self.arm, self.data, self.q_work)
         self.com_world = com  #: c_0: the base starts at the world origin
@@ -78,6 +79,7 @@ class PathIntegrator:
                 1 if signed_primitive > 0 else -1,
                 self.options.rate_mode,
                 self.options.xi,
+                reference=self._q_start,
             )
             self._rates[signed_primitive] = fn
         return fn
