@@ -361,7 +361,7 @@ def load_floating_arm(
         model=model,
         urdf_path=path,
         end_effector=end_effector,
-        ee_frame_id=model.getFrameId(end_effector),
+        ee_frame_id=_frame_id(model, end_effector),
         joint_names=tuple(names),
         q_index=tuple(q_index),
         v_index=tuple(v_index),
@@ -375,6 +375,13 @@ def load_floating_arm(
     )
     arm.configuration(np.zeros(arm.n), out=q_ref)
     return arm
+
+
+def _frame_id(model: pin.Model, name: str) -> int:
+    """The frame named ``name``; where a link and its fixed joint share the name, the link's (body) frame."""
+    ids = [i for i, frame in enumerate(model.frames) if frame.name == name]
+    bodies = [i for i in ids if model.frames[i].type == pin.FrameType.BODY]
+    return (bodies or ids)[0]
 
 
 def ee_and_com_in_base(arm: FloatingArm, data: pin.Data, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

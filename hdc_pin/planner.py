@@ -389,7 +389,7 @@ def explain(result: PlanResult, problem: Problem) -> str:
     if blocked:
         shown = ", ".join(f"{k.replace('limit ', 'joint limit of ')} ({v})" for k, v in blocked[:3])
         why += f"; moves towards the goal were blocked by: {shown}"
-    elif result.mode == "slots" and result.stop != "max_evaluations":
+    elif result.mode == "slots" and result.stop not in ("max_evaluations", "max_time"):
         why += "; try planner.mode = \"long\" or \"auto\""
     return f"{why}; best error {result.error:.3g} m"
 

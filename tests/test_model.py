@@ -113,3 +113,17 @@ def test_invalid_controlled_axes(axes):
 def test_fewer_joints_than_a_primitive_needs():
     with pytest.raises(ModelError, match="a primitive needs 4 joints"):
         load_floating_arm(PLANAR_URDF, "ee", "xyz")
+
+
+def test_end_effector_named_like_its_fixed_joint(tmp_path):
+    """A link and the fixed joint above it may share a name (example-robot-data's z1 does): the link's frame is used."""
+    same = tmp_path / "same_name.urdf"
+    same.write_text(PLANAR_URDF.read_text().replace('<joint name="ee_joint" type="fixed">', '<joint name="ee" type="fixed">'))
+    arm = load_floating_arm(same, "ee", "z")
+    assert arm.model.frames[arm.ee_frame_id].type == pin.FrameType.BODY
+    reference = load_floating_arm(PLANAR_URDF, "ee", "z")
+    data, ref_data = arm.create_data(), reference.create_data()
+    q = arm.configuration([0.3, -0.2, 0.5])
+    pin.framesForwardKinematics(arm.model, data, q)
+    pin.framesForwardKinematics(reference.model, ref_data, q)
+    np.testing.assert_allclose(data.oMf[arm.ee_frame_id].translation, ref_data.oMf[reference.ee_frame_id].translation, atol=1e-15)
