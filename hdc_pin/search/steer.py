@@ -61,6 +61,10 @@ from .context import SearchContext
 from .ik import solve_ik
 from .lie import local_fields
 
+#: The steering keeps this much more than the collision margin [m]: a distance right at the margin
+#: can test either way between two queries (coal's GJK starts from its last guess), and the
+#: whole path is checked again at the margin itself.
+COLLISION_SAFETY = 1e-4
 #: Largest change of one duration in one window-polish step [rad].
 WINDOW_STEP_LIMIT = 0.3
 #: Smallest trust factor before the steering gives up.
@@ -205,12 +209,12 @@ class Steering:
         """What is wrong with the dense path of ``segments`` from ``start``, or None.
 
         ``"collision a-b"``: two checked bodies closer than the collision margin
-        (coarse samples first: most collisions show there); ``"singular i"``:
+        plus :data:`COLLISION_SAFETY` (coarse samples first: most collisions show there); ``"singular i"``:
         primitive ``i`` meets a singular configuration at the dense steps, which
         the planning steps can pass over.
         """
         q = self.arm.q_reference.copy()
-        margin = self.problem.task.collision.collision_margin
+        margin = self.problem.task.collision.collision_margin + COLLISION_SAFETY
         checker = self.problem.collision if self.problem.avoids_collisions else None
         if checker is not None:
             self.ctx.ledger.note("collision_checks")
