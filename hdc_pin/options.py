@@ -30,6 +30,8 @@ RATE_MODES = ("unit", "paper")
 TIME_SCALINGS = ("constant", "smooth")
 DIRECTIONS = ("both", "positive")
 PLANNER_MODES = ("auto", "slots", "long")
+#: Rollouts the search may use (:mod:`hdc_pin.rollout.fidelity`).
+SEARCH_ROLLOUTS = ("fast", "fine")
 
 Check = Callable[[str, Any], Any]
 O = TypeVar("O", bound="_Options")
@@ -299,6 +301,9 @@ class PlannerOptions(_Options):
         long_waypoints: Steering: joint-space waypoints (end effector at the goal) tried when
             the descent on the end-effector error stalls.
         compress: Shorten a long plan once it reaches the goal (:mod:`hdc_pin.search.compress`).
+        search_rollout: ``"fast"``: the search rolls out at the fast fidelity
+            (:mod:`hdc_pin.rollout.fidelity`) and the answer again at the task's own
+            (``"fine"``), polished there if it misses; ``"fine"``: the search uses the task's own.
     """
 
     seed: int = option(0, "planner.seed", integer(minimum=0))
@@ -329,6 +334,7 @@ class PlannerOptions(_Options):
     long_clearance_weight: float = option(10.0, "planner.long_clearance_weight", number(nonnegative=True))
     long_waypoints: int = option(4, "planner.long_waypoints", integer(minimum=0))
     compress: bool = option(True, "planner.compress", boolean)
+    search_rollout: str = option("fast", "planner.search_rollout", choice(*SEARCH_ROLLOUTS))
 
 
 def _string(key: str, value: Any) -> str:

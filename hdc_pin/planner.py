@@ -44,6 +44,7 @@ from .rollout import Segment
 from .search.compress import compress
 from .search.context import Point, point_key
 from .search.neighbourhood import neighbours
+from .search.polish import polish
 from .search.steer import NO_WAYPOINT, Steering, arc_of
 
 
@@ -252,10 +253,9 @@ def _result(
 ) -> PlanResult:
     """The result of the point ``(c, x)`` (evaluated from the start, collision-checked if feasible)."""
     x = np.asarray(x, dtype=float)
+    c, x = _fine_answer(ctx, c, x)
     key = point_key(c, x)
-    if key not in ctx.memo:  # the answer, not a search evaluation: not counted
-        ctx.memo[key] = ctx.problem.evaluate(*key)
-    best = ctx.check_collision(key) if ctx.feasible(ctx.memo[key]) else ctx.memo[key]
+    best = ctx.answer(key)
     if ctx.feasible(best) and not ctx.problem.avoids_collisions:
         try:  # the plan file samples the path densely; a singular primitive met only there is no plan
             ctx.problem.trajectory(*key)
@@ -290,6 +290,33 @@ def _result(
         collision=None if best.collision is None else best.collision[1].pair,
         **(extras or {}),
     )
+
+
+def _fine_answer(ctx: SearchContext, c: tuple, x: np.ndarray) -> tuple[tuple, np.ndarray]:
+    """The point to answer with: ``(c, x)``, or, if the search (at the fast fidelity) found it within
+    the goal tolerance but the task's own rollout does not, its polish at that rollout."""
+    key = point_key(c, x)
+    if ctx.fidelity == "fine" or not ctx.options.polish:
+        return c, x
+    fine = ctx.answer(key)
+    fast = ctx.memo.get(key)
+    if fast is None or not ctx.feasible(fast) or fast.error > ctx.problem.tolerance:
+        return c, x  # the search did not claim the goal: nothing to make good
+    if ctx.feasible(fine) and fine.error <= ctx.target:
+        return c, x
+    twin = ctx.fine()
+    spent = twin.ledger.evaluations
+    try:
+        polished = polish(twin, c, x)
+    except BudgetSpent:
+        polished = None
+    ctx.ledger.note("fine_polishes")
+    ctx.ledger.note("fine_rollouts", twin.ledger.evaluations - spent)
+    if polished is None:
+        return c, x
+    better = ctx.answer(point_key(*polished))
+    worse = not ctx.feasible(better) or (ctx.feasible(fine) and better.error >= fine.error)
+    return (c, x) if worse else polished
 
 
 #: Times a long plan whose full path fails its final check is cut there and steered on.
@@ -340,9 +367,7 @@ def _first_fault(ctx: SearchContext, segments: list[Segment]) -> int | None:
     """Index of the first segment where the whole path, from the start, fails (collision, singular
     primitive, limits, or misses the goal at the end), or None if it passes."""
     key = point_key([s.primitive for s in segments], [s.duration for s in segments])
-    e = ctx.memo[key] = ctx.memo.get(key) or ctx.problem.evaluate(*key)
-    if ctx.feasible(e):
-        e = ctx.check_collision(key)
+    e = ctx.answer(key)  # the task's own rollout, from the start
     if e.collision is not None:
         ends = np.cumsum([s.duration for s in segments])
         return int(np.searchsorted(ends, e.collision[0]))

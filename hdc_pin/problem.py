@@ -26,12 +26,13 @@ import numpy as np
 
 from .collision import Clearance, CollisionChecker, read_disabled_pairs
 from .exceptions import ScenarioError
-from .model import FloatingArm
+from .model import FloatingArm, reach_bound
 from .momentum import check_free_axes_stay_still
 from .primitives import Primitive, rate_bound
 from .robot import load_robot
 from .rollout import RolloutBackend, Segment, Trajectory, make_rollout
 from .rollout.base import SMOOTH_PEAK_RATE
+from .rollout.fidelity import fast_options
 from .scenario import load_task
 from .task import PlanningTask
 
@@ -193,6 +194,7 @@ class Problem:
         check_free_axes_stay_still(arm)
         self.collision, self.disabled_collision_pairs = _collision_checker(task, arm, self.start)
         self.integrator: RolloutBackend = make_rollout(arm, self.start, rollout)
+        self._fast_rollouts: dict[float, RolloutBackend] = {}  # by goal tolerance; shared by with_goal copies
         self.goal = self._goal_position(task)
         self.tolerance = task.goal.tolerance
         self.segments = space.segments
@@ -235,6 +237,21 @@ class Problem:
         if task.goal.position is not None:
             return np.asarray(task.goal.position, dtype=float)
         return self.integrator.ee_start_world + np.asarray(task.goal.offset, dtype=float)
+
+    def rollout_for(self, fidelity: str = "fine") -> RolloutBackend:
+        """The rollout of a fidelity: ``"fine"`` is :attr:`integrator` (the task's options);
+        ``"fast"`` integrates with :func:`~hdc_pin.rollout.fidelity.fast_options` for this goal
+        tolerance and interpolates its dense samples (built once, shared with :meth:`with_goal`)."""
+        if fidelity == "fine":
+            return self.integrator
+        if fidelity != "fast":
+            raise ValueError(f"fidelity must be 'fine' or 'fast', got {fidelity!r}")
+        fast = self._fast_rollouts.get(self.tolerance)
+        if fast is None:
+            lever = 0.5 * reach_bound(self.arm)  # the kinematic tree's length: |d p_ee| <= lever |d phi|
+            options = fast_options(self.task.rollout, self.tolerance, lever)
+            fast = self._fast_rollouts[self.tolerance] = make_rollout(self.arm, self.start, options, fidelity="fast")
+        return fast
 
     @property
     def primitives(self) -> tuple[Primitive, ...]:
@@ -319,9 +336,10 @@ class Problem:
             raise ScenarioError("segments", f"{len(primitives)} primitives but {len(durations)} durations")
         return [Segment(int(p), float(t)) for p, t in zip(primitives, durations)]
 
-    def evaluate(self, primitives: Sequence[int], durations: Sequence[float]) -> Evaluation:
-        """The blackbox: roll out ``(P, T)``, return the goal error and the limit violation."""
-        end = self.integrator.end_state(self.to_segments(primitives, durations))
+    def evaluate(self, primitives: Sequence[int], durations: Sequence[float], fidelity: str = "fine") -> Evaluation:
+        """The blackbox: roll out ``(P, T)`` at a fidelity (:meth:`rollout_for`), return the goal error
+        and the limit violation."""
+        end = self.rollout_for(fidelity).end_state(self.to_segments(primitives, durations))
         error = math.inf if end.singular is not None else float(np.linalg.norm(end.ee_world - self.goal))
         return Evaluation(
             error=error,
@@ -337,7 +355,9 @@ class Problem:
         """The planner checks collisions: the model has checked pairs and ``planner.avoid_collisions``."""
         return self.collision is not None and self.task.collision.avoid_collisions
 
-    def first_collision(self, primitives: Sequence[int], durations: Sequence[float]) -> tuple[float, Clearance] | None:
+    def first_collision(
+        self, primitives: Sequence[int], durations: Sequence[float], fidelity: str = "fine"
+    ) -> tuple[float, Clearance] | None:
         """The first dense sample of ``(P, T)`` where two checked bodies are too close, or None.
 
         Checks every sample of :meth:`trajectory` (at most ``sample_spacing``
@@ -347,18 +367,20 @@ class Problem:
         a fifth of the cost; only the dense pass decides that a path is clear).
         Returns ``(time [s], closest pair)`` there; None when the path is clear,
         or when the model has no collision pairs or ``avoid_collisions`` is false.
+        ``fidelity``: the rollout that samples the path (:meth:`rollout_for`).
         """
         if not self.avoids_collisions:
             return None
         segments = self.to_segments(primitives, durations)
         q = self.arm.q_reference.copy()
         margin = self.task.collision.collision_margin
+        rollout = self.rollout_for(fidelity)
         for spacing in (COARSE_SAMPLE_SPACING, None):
-            path = self.integrator.trajectory(segments, sample_spacing=spacing)
-            for k in range(path.time.size):
-                self.arm.configuration(path.joints[k], out=q)
+            times, joints = rollout.joint_path(segments, sample_spacing=spacing)
+            for k in range(times.size):
+                self.arm.configuration(joints[k], out=q)
                 if self.collision.collides(q, margin):
-                    return float(path.time[k]), self.collision.clearance(q, below=margin)
+                    return float(times[k]), self.collision.clearance(q, below=margin)
         return None
 
     def collides(self, joints: np.ndarray) -> bool:

@@ -12,6 +12,7 @@ from hdc_pin.cli import main
 from hdc_pin.options import PlannerOptions
 from hdc_pin.planner import plan
 from hdc_pin.problem import Problem
+from hdc_pin.rollout.fidelity import FAST_ERROR_FRACTION
 from hdc_pin.search import Ledger, SearchContext
 from hdc_pin.search.greedy import closest_clear_node
 from hdc_pin.search.neighbourhood import neighbours
@@ -109,8 +110,11 @@ def test_plan_bad_options_exit_2(argv, message, tmp_path, capsys):
 def test_plan_result_fields(paper_problem):
     result = plan(paper_problem, seed=0)
     assert result.reached and result.evaluations > 0 and result.wall_time > 0
-    assert result.history and result.history[-1][1] == pytest.approx(result.error)
+    # The history holds the search's (fast-fidelity) errors, the result the plan's own rollout.
+    assert result.history and abs(result.history[-1][1] - result.error) <= FAST_ERROR_FRACTION * paper_problem.tolerance
     assert np.all(np.asarray(result.durations) >= 0)
+    fine = plan(paper_problem, seed=0, options=paper_problem.task.planner.replace(search_rollout="fine"))
+    assert fine.reached and fine.history[-1][1] == pytest.approx(fine.error)
 
 
 def test_public_api_names():

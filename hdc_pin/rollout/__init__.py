@@ -6,7 +6,7 @@ and :func:`make_rollout` builds the one ``RolloutOptions.backend`` names.
 Only this package integrates the arm motion.
 
 A new backend is one file in this folder with a class that takes
-``(arm, start, options)`` and implements the protocol, and one entry in
+``(arm, start, options, fidelity="fine")`` and implements the protocol, and one entry in
 :data:`BACKENDS`; the equivalence tests run over every entry.
 """
 
@@ -20,7 +20,7 @@ from ..options import RolloutOptions
 from .base import CurveScan, RolloutBackend, RolloutEnd, Segment, Trajectory, smooth_profile
 from .rk4 import PathIntegrator
 
-#: Backend name -> class taking ``(arm, start, options)``.
+#: Backend name -> class taking ``(arm, start, options, fidelity=...)``.
 BACKENDS: dict[str, type] = {"rk4": PathIntegrator}
 
 
@@ -29,8 +29,13 @@ def available_backends() -> tuple[str, ...]:
     return tuple(BACKENDS)
 
 
-def make_rollout(arm: FloatingArm, start: np.ndarray, options: RolloutOptions | None = None) -> RolloutBackend:
+def make_rollout(
+    arm: FloatingArm, start: np.ndarray, options: RolloutOptions | None = None, fidelity: str = "fine"
+) -> RolloutBackend:
     """The rollout backend ``options.backend`` of ``arm`` from joints ``start`` [rad].
+
+    ``fidelity`` (:data:`~hdc_pin.rollout.base.FIDELITIES`): ``"fast"`` lets
+    the backend interpolate dense samples between its integration nodes.
 
     Raises:
         OptionError: An unknown backend name (the message lists the known ones).
@@ -39,7 +44,7 @@ def make_rollout(arm: FloatingArm, start: np.ndarray, options: RolloutOptions | 
     backend = BACKENDS.get(options.backend)
     if backend is None:
         raise OptionError("planner.backend", f"unknown rollout backend {options.backend!r}; known: {', '.join(BACKENDS)}")
-    return backend(arm, start, options)
+    return backend(arm, start, options, fidelity=fidelity)
 
 
 __all__ = [

@@ -37,6 +37,10 @@ from ..model import FloatingArm
 from ..options import RolloutOptions
 from ..primitives import Primitive
 
+#: Rollout fidelities: ``fine`` (plans, verify, figures) and ``fast`` (the planner's inner loop:
+#: looser step options, dense samples interpolated between the integration nodes).
+FIDELITIES = ("fine", "fast")
+
 #: Peak of sigma'(u) for the quintic time scaling (at u = 1/2).
 SMOOTH_PEAK_RATE = 1.875
 
@@ -153,8 +157,8 @@ class RolloutBackend(Protocol):
         """End point and joint-limit figures of ``segments`` from the start, or from joints ``start`` (limits at every node)."""
         ...
 
-    def scan(self, phi: np.ndarray, signed_primitive: int, length: float) -> CurveScan:
-        """Nodes every ``options.step`` along one primitive's curve from ``phi``, up to ``length``.
+    def scan(self, phi: np.ndarray, signed_primitive: int, length: float, spacing: float | None = None) -> CurveScan:
+        """Nodes every ``spacing`` [rad] (default ``options.step``) along one primitive's curve from ``phi``, up to ``length``.
 
         Stops before the first node outside the joint limits, or where the
         primitive becomes singular.
@@ -166,6 +170,12 @@ class RolloutBackend(Protocol):
     ) -> Trajectory:
         """Dense samples of ``segments`` (at most ``sample_spacing``, default ``options.sample_spacing``),
         from the start or from joints ``start``."""
+        ...
+
+    def joint_path(
+        self, segments: Sequence[Segment], sample_spacing: float | None = None, start: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Time (N,) [s] and joints (N, n) [rad] of the samples :meth:`trajectory` would give."""
         ...
 
     def joint_rate(self, phi: np.ndarray, signed_primitive: int) -> np.ndarray:

@@ -33,7 +33,7 @@ from ..exceptions import ScenarioError, SingularPrimitive
 from ..model import FloatingArm, ee_and_com_in_base
 from ..options import RolloutOptions
 from ..primitives import Primitive, RateFunction, enumerate_primitives, make_rate_function, rate_bound
-from .base import SMOOTH_PEAK_RATE, CurveScan, RolloutEnd, Segment, Trajectory, smooth_profile
+from .base import FIDELITIES, SMOOTH_PEAK_RATE, CurveScan, RolloutEnd, Segment, Trajectory, smooth_profile
 
 
 @dataclass(eq=False)
@@ -44,13 +44,20 @@ class PathIntegrator:
         arm: The floating arm.
         start: (n,) start joint values [rad].
         options: Integration options.
+        fidelity: ``"fine"``: dense samples are integrated (one RK4 step from
+            the node before each); ``"fast"``: they are interpolated between
+            the integration nodes (cubic Hermite on the node values and rates,
+            no rate evaluation), for the search's collision checks.
     """
 
     arm: FloatingArm
     start: np.ndarray
     options: RolloutOptions = field(default_factory=RolloutOptions)
+    fidelity: str = "fine"
 
     def __post_init__(self) -> None:
+        if self.fidelity not in FIDELITIES:
+            raise ValueError(f"fidelity must be one of {FIDELITIES}, got {self.fidelity!r}")
         self.start = np.asarray(self.start, dtype=float).copy()
         self.data = self.arm.create_data()
         self.q_work = self.arm.configuration(self.start)
@@ -255,14 +262,16 @@ class PathIntegrator:
 
     # -- scanning one curve (the planner's search) -----------------------------------
 
-    def scan(self, phi: np.ndarray, signed_primitive: int, length: float) -> CurveScan:
-        """Nodes along one primitive's curve from ``phi``, every ``max_step``.
+    def scan(self, phi: np.ndarray, signed_primitive: int, length: float, spacing: float | None = None) -> CurveScan:
+        """Nodes along one primitive's curve from ``phi``, every ``spacing`` [rad] (default ``options.step``).
 
         The scan stops before the first node outside the joint limits, or where
-        the primitive becomes singular, and at ``length`` at the latest.
+        the primitive becomes singular, and at ``length`` at the latest. At the
+        ``fast`` fidelity the curve is integrated with the fidelity's own steps
+        and the nodes are interpolated between them (:func:`hermite`).
         """
         joints = list(self.primitive(signed_primitive).joints)
-        h = self.options.step / self._speed
+        h = (self.options.step if spacing is None else spacing) / self._speed
         count = max(1, math.ceil(length / h - 1e-9))
         h = length / count
         phi = np.asarray(phi, dtype=float).copy()
@@ -270,12 +279,19 @@ class PathIntegrator:
         lower, upper = self.arm.lower[joints], self.arm.upper[joints]
         y, k1, stop = [phi[j] for j in joints], None, "length"
         self.arm.configuration(phi, out=self.q_work)
+        points = self._interpolated_scan(signed_primitive, y, length, count) if self.fidelity == "fast" else None
         for i in range(count):
-            try:
-                y, k1, _ = self._advance(signed_primitive, y, k1, h, h)
-            except SingularPrimitive:
-                stop = "singular"
-                break
+            if points is not None:
+                if i >= len(points):
+                    stop = "singular"
+                    break
+                y = points[i]
+            else:
+                try:
+                    y, k1, _ = self._advance(signed_primitive, y, k1, h, h)
+                except SingularPrimitive:
+                    stop = "singular"
+                    break
             if np.any(np.asarray(y) < lower) or np.any(np.asarray(y) > upper):
                 stop = "limit"
                 break
@@ -284,6 +300,23 @@ class PathIntegrator:
             nodes.append(phi.copy())
             ees.append(self.ee_and_base_in_world(phi)[0])  # rewrites q_work with phi: consistent
         return CurveScan(tau=np.array(taus), joints=np.array(nodes), ee_world=np.array(ees), stop=stop)
+
+    def _interpolated_scan(self, signed_primitive: int, y: list[float], length: float, count: int) -> list[list[float]]:
+        """Actuated values at ``length * i / count``, i = 1..count, interpolated between integration
+        nodes (``q_work`` must hold the locked joints); fewer where the primitive becomes singular."""
+        rate = self.rate_function(signed_primitive)
+        try:
+            nodes = [(0.0, y, rate(y, y, 0.0))]
+        except SingularPrimitive:
+            return []  # singular at the start
+        try:
+            self._advance(signed_primitive, y, nodes[0][2], length, self.options.step / self._speed, nodes=nodes)
+        except SingularPrimitive:
+            pass  # the nodes reached before it stand
+        targets = length * np.arange(1, count + 1) / count
+        targets[-1] = length
+        targets = targets[targets <= nodes[-1][0]]
+        return hermite_samples(nodes, targets)[0].tolist() if targets.size else []
 
     # -- dense rollout for the plan file ------------------------------------------
 
@@ -301,6 +334,38 @@ class PathIntegrator:
         Raises:
             SingularPrimitive: A primitive becomes singular along the path.
         """
+        times, joint_array, rates, owner = self._samples(segments, sample_spacing, start)
+        ee = np.empty((len(times), 3))
+        base = np.empty((len(times), 3))
+        for i, p in enumerate(joint_array):
+            ee[i], base[i] = self.ee_and_base_in_world(p)
+        quat = np.zeros((len(times), 4))
+        quat[:, 3] = 1.0
+        margin = float(np.min(self.arm.limit_margin(joint_array)))
+        return Trajectory(
+            time=times,
+            joints=joint_array,
+            joint_velocities=rates,
+            base_position=base,
+            base_orientation_xyzw=quat,
+            end_effector=ee,
+            segment=owner,
+            violation=max(0.0, -margin),
+            margin=margin,
+        )
+
+    def joint_path(
+        self, segments: Sequence[Segment], sample_spacing: float | None = None, start: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Time (N,) [s] and joints (N, n) [rad] of the samples of :meth:`trajectory`, without the
+        end effector and base (what a collision check needs)."""
+        times, joints, _, _ = self._samples(segments, sample_spacing, start)
+        return times, joints
+
+    def _samples(
+        self, segments: Sequence[Segment], sample_spacing: float | None, start: np.ndarray | None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Time, joints, joint velocities and owning segment of every dense sample (:meth:`trajectory`)."""
         self._check(segments)
         spacing = self.options.sample_spacing if sample_spacing is None else sample_spacing
         n = self.arm.n
@@ -332,25 +397,7 @@ class PathIntegrator:
             joints.append(phi.copy())
             rates.append(np.zeros(n))
             owner.append(0)
-        joint_array = np.array(joints)
-        ee = np.empty((len(times), 3))
-        base = np.empty((len(times), 3))
-        for i, p in enumerate(joint_array):
-            ee[i], base[i] = self.ee_and_base_in_world(p)
-        quat = np.zeros((len(times), 4))
-        quat[:, 3] = 1.0
-        margin = float(np.min(self.arm.limit_margin(joint_array)))
-        return Trajectory(
-            time=np.array(times),
-            joints=joint_array,
-            joint_velocities=np.array(rates),
-            base_position=base,
-            base_orientation_xyzw=quat,
-            end_effector=ee,
-            segment=np.array(owner, dtype=int),
-            violation=max(0.0, -margin),
-            margin=margin,
-        )
+        return np.array(times), np.array(joints), np.array(rates), np.array(owner, dtype=int)
 
     def _dense_segment(self, seg: Segment, phi: np.ndarray, spacing: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Samples (time, joints, joint velocities) of one moving segment, from its start.
@@ -384,6 +431,10 @@ class PathIntegrator:
         node_times = [t for t, _, _ in nodes]
         out_phi = np.repeat(phi[None, :], count + 1, axis=0)
         out_v = np.zeros((count + 1, self.arm.n))
+        if self.fidelity == "fast":
+            y, v = hermite_samples(nodes, tau)
+            out_phi[:, joints], out_v[:, joints] = y, v * dsigma[:, None]
+            return T * u, out_phi, out_v
         for i, target in enumerate(tau):
             k = min(bisect.bisect_right(node_times, float(target)) - 1, len(nodes) - 1)
             t_node, y, k1 = nodes[k]
@@ -393,3 +444,31 @@ class PathIntegrator:
             out_phi[i, joints] = y
             out_v[i, joints] = np.multiply(k1, dsigma[i])
         return T * u, out_phi, out_v
+
+
+
+def hermite_samples(nodes: Sequence[tuple], t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Cubic Hermite interpolation of integration nodes ``(t_k, y_k, dy/dt_k)`` at times ``t`` (K,).
+
+    On the interval ``[t_a, t_b]`` holding ``t``, with ``h = t_b - t_a`` and ``s = (t - t_a) / h``:
+
+        y(t)  = (2s^3 - 3s^2 + 1) y_a + (s^3 - 2s^2 + s) h k_a + (3s^2 - 2s^3) y_b + (s^3 - s^2) h k_b
+        y'(t) = 6 (s^2 - s) (y_a - y_b) / h + (3s^2 - 4s + 1) k_a + (3s^2 - 2s) k_b
+
+    Its error is O(h^4), below that of the steps that made the nodes. Returns
+    ``y`` and ``y'`` (K, m); ``t`` must lie within the nodes' span.
+    """
+    times = np.array([node[0] for node in nodes])
+    Y = np.array([node[1] for node in nodes], dtype=float)
+    K = np.array([node[2] for node in nodes], dtype=float)
+    t = np.asarray(t, dtype=float)
+    if len(nodes) == 1:
+        return np.repeat(Y, t.size, axis=0), np.repeat(K, t.size, axis=0)
+    a = np.clip(np.searchsorted(times, t, side="right") - 1, 0, len(nodes) - 2)
+    h = (times[a + 1] - times[a])[:, None]
+    s = ((t - times[a]) / h[:, 0])[:, None]
+    s2, s3 = s * s, s * s * s
+    ya, yb, ka, kb = Y[a], Y[a + 1], K[a], K[a + 1]
+    y = (2 * s3 - 3 * s2 + 1) * ya + (s3 - 2 * s2 + s) * h * ka + (3 * s2 - 2 * s3) * yb + (s3 - s2) * h * kb
+    v = 6 * (s2 - s) * (ya - yb) / h + (3 * s2 - 4 * s + 1) * ka + (3 * s2 - 2 * s) * kb
+    return y, v

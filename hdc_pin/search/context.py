@@ -27,6 +27,8 @@ from ..options import PlannerOptions
 from ..problem import Evaluation, Problem
 from .ledger import Ledger
 
+#: Evaluations a search's fine twin may spend on checking and polishing its answers.
+FINE_BUDGET = 200
 #: A point of the search: (signed primitive codes P, durations T [s]).
 Point = tuple[tuple[int, ...], np.ndarray]
 #: ``progress(evaluations, best_error [m], elapsed [s])``.
@@ -78,6 +80,10 @@ class SearchContext:
 
     def __post_init__(self) -> None:
         p = self.problem
+        #: The fidelity of the search's rollouts, and that rollout (:meth:`Problem.rollout_for`).
+        self.fidelity = self.options.search_rollout
+        self.rollout = p.rollout_for(self.fidelity)
+        self._fine: SearchContext | None = self if self.fidelity == "fine" else None
         self.h = p.segments
         self.codes = p.allowed_primitives
         self.lower = np.zeros(self.h)
@@ -102,7 +108,7 @@ class SearchContext:
         if found is not None:
             return found
         self.ledger.spend("rollouts")
-        found = self.memo[key] = self.problem.evaluate(key[0], key[1])
+        found = self.memo[key] = self.problem.evaluate(key[0], key[1], self.fidelity)
         if self.feasible(found) and found.error < self.best_error:
             found = self.check_collision(key)
             if self.feasible(found):
@@ -119,7 +125,7 @@ class SearchContext:
             self.collision_checked.add(key)
             self.ledger.note("collision_checks")
             try:
-                hit = self.problem.first_collision(*key)
+                hit = self.problem.first_collision(*key, fidelity=self.fidelity)
             except SingularPrimitive as e:  # met at the dense steps only: the plan cannot be sampled
                 found = self.memo[key] = dataclasses.replace(found, singular=e.primitive)
             else:
@@ -146,4 +152,30 @@ class SearchContext:
         """Joint values (n,) after the first ``slots`` slots of ``(c, x)``; costs one rollout."""
         self.ledger.spend("rollouts")
         segments = self.problem.to_segments(c[:slots], x[:slots])
-        return self.problem.integrator.end_state(segments).joints
+        return self.rollout.end_state(segments).joints
+
+    def fine(self) -> SearchContext:
+        """This search at the task's own rollout fidelity (itself if it is already fine).
+
+        It shares the options (but ``search_rollout = "fine"``), the progress and the
+        target; it has its own memo and a ledger of :data:`FINE_BUDGET` evaluations,
+        so that it can check and polish an answer after the search's budget is spent
+        (its rollouts are noted as ``fine_rollouts`` in the search's ledger).
+        """
+        if self._fine is None:
+            self._fine = SearchContext(self.problem, self.options.replace(search_rollout="fine"), Ledger(FINE_BUDGET))
+        return self._fine
+
+    def answer(self, key: tuple) -> Evaluation:
+        """The evaluation of ``key`` at the task's own fidelity, collision-checked if feasible.
+
+        This is what the plan file and ``verify`` will see; at the ``fast`` fidelity
+        the search's own numbers only ranked the candidates. Not counted in the budget.
+        """
+        fine = self.fine()
+        found = fine.memo.get(key)
+        if found is None:
+            found = fine.memo[key] = self.problem.evaluate(*key)
+            if fine is not self:
+                self.ledger.note("fine_rollouts")
+        return fine.check_collision(key) if fine.feasible(found) else found

@@ -40,7 +40,7 @@ def greedy_fill(
             if code == 0 or (forced is not None and slot == first_slot and code != forced):
                 continue
             ctx.ledger.spend("scans")
-            scan = integrator.scan(phi, code, problem.max_duration)
+            scan = ctx.rollout.scan(phi, code, problem.max_duration, spacing=problem.task.rollout.step)
             inside = np.min(problem.arm.limit_margin(scan.joints), axis=1) >= ctx.options.limit_margin
             distance = np.where(inside, np.linalg.norm(scan.ee_world - goal, axis=1), np.inf)
             distance[0] = np.inf  # the start of the curve is no move

@@ -156,7 +156,7 @@ class Steering:
 
     def __post_init__(self) -> None:
         p = self.ctx.problem
-        self.problem, self.rollout, self.arm = p, p.integrator, p.arm
+        self.problem, self.rollout, self.arm = p, self.ctx.rollout, p.arm  # the search's fidelity
         self.options = self.ctx.options
         self.codes = [c for c in self.ctx.codes if c != 0]
         self.positive = sorted({abs(c) for c in self.codes})
@@ -220,9 +220,9 @@ class Steering:
             self.ctx.ledger.note("collision_checks")
         try:
             for spacing in (0.05, None) if checker is not None else (None,):
-                path = self.rollout.trajectory(segments, sample_spacing=spacing, start=start)
-                for k in range(path.time.size if checker is not None else 0):
-                    self.arm.configuration(path.joints[k], out=q)
+                _, joints = self.problem.integrator.joint_path(segments, sample_spacing=spacing, start=start)
+                for k in range(len(joints) if checker is not None else 0):
+                    self.arm.configuration(joints[k], out=q)
                     if checker.collides(q, margin):
                         hit = checker.clearance(q, below=margin)
                         return "collision " + ("-".join(hit.pair) if hit is not None else "unknown pair")
