@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from .compose import check_urdf
+from .urdf_cache import checked_urdf
 from .exceptions import FrameNotFound, JointNotFound, ModelError, ScenarioError
 
 AXES = "xyz"
@@ -281,7 +281,7 @@ def load_floating_arm(
         if path is None:
             raise ValueError("load_floating_arm needs urdf_path or urdf_text")
         urdf_text = read_urdf_file(path)
-    facts = check_urdf(urdf_text, source)
+    facts = checked_urdf(urdf_text, source)
     model = _build_free_flyer_model(urdf_text, source)
     movable = _movable_joints(model)
     if not movable:

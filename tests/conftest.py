@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +24,14 @@ UR5_START = (0.3, -1.0, 1.2, -0.5, 0.8, 0.3)
 #: Rollout sequences of the planar arm and the UR5, with a stop and both signs.
 PLANAR_SEQUENCE = [Segment(1, 0.8), Segment(-2, 0.6), Segment(0, 2.0), Segment(3, 1.1), Segment(-1, 0.5)]
 UR5_SEQUENCE = [Segment(1, 0.4), Segment(-5, 0.3), Segment(9, 0.4), Segment(0, 1.0), Segment(-14, 0.3)]
+
+
+@pytest.fixture(scope="session", autouse=True)
+def urdf_check_cache(tmp_path_factory) -> Path:
+    """The tests' own URDF-check cache (never the user's ~/.cache); subprocesses inherit it."""
+    folder = tmp_path_factory.mktemp("hdc-pin-cache")
+    os.environ["HDC_PIN_CACHE_DIR"] = str(folder)
+    return folder
 
 
 @pytest.fixture(params=["planar", "ur5"])

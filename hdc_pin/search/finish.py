@@ -6,7 +6,7 @@ non-negative least squares problem
 
     min |A t - (p_goal - p_ee)|,   t >= 0
 
-over all signed tangents (scipy's NNLS) picks at most three of them with
+over all signed tangents (:func:`~hdc_pin.search.nnls.nnls`) picks at most three of them with
 durations ``t``: a first-order step to the goal that uses well-spread
 directions (where greedy choices all point the same way), trusted up to
 ``finish_trust`` per slot, which the polish then makes exact. It fills the
@@ -19,10 +19,10 @@ then the finish if the point is still short of the target.
 from __future__ import annotations
 
 import numpy as np
-import scipy.optimize
 
 from ..exceptions import SingularPrimitive
 from .context import Point, SearchContext, last_active_slot
+from .nnls import nnls
 from .polish import polish
 
 
@@ -56,7 +56,7 @@ def finish(ctx: SearchContext, c: tuple, x: np.ndarray) -> Point | None:
         codes.append(code)
     if not codes:
         return None
-    t, _ = scipy.optimize.nnls(np.array(columns).T, ctx.problem.goal - ee)
+    t, _ = nnls(np.array(columns).T, ctx.problem.goal - ee)
     chosen = [k for k in np.argsort(-t) if t[k] > 0][:free]
     if not chosen:
         return None
