@@ -48,7 +48,7 @@ from .model import FloatingArm
 from .plan_output import plan_file_inputs
 from .planfile import Plan, load_plan
 from .primitives import enumerate_primitives, rate_bound
-from .rollout import RolloutOptions, Segment, available_backends, make_rollout
+from .rollout import BACKENDS, RolloutOptions, Segment, available_backends, make_rollout
 from .verify import arm_of_plan, replay_plan
 
 #: Fig. 1: joint-space length of each primitive's path from the start [rad].
@@ -340,8 +340,10 @@ def rollout_options_of_plan(plan: Plan) -> RolloutOptions:
         options = RolloutOptions.from_table(block)
     except OptionError as e:
         raise PlanFileError(plan.path, f"rollout block: {e}") from None
-    if options.backend not in available_backends():
-        raise PlanFileError(plan.path, f"rollout.backend {options.backend!r} is not one of {available_backends()}")
+    if options.backend not in ("auto", *BACKENDS):
+        raise PlanFileError(plan.path, f"rollout.backend {options.backend!r} is not one of {('auto', *BACKENDS)}")
+    if options.backend not in available_backends():  # compiled, not built here: rk4 gives the same numbers
+        options = options.replace(backend="rk4")
     return options
 
 

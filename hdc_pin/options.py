@@ -203,7 +203,8 @@ class RolloutOptions(_Options):
             (rest to rest per segment, same path).
         sample_spacing: Dense output: largest joint motion between samples [rad],
             in [1e-4, 0.1] (the problem also bounds the samples of a whole trajectory).
-        backend: The rollout backend (:func:`hdc_pin.rollout.available_backends`).
+        backend: The rollout backend (:func:`hdc_pin.rollout.available_backends`); ``"auto"``:
+            ``compiled`` where its extension was built, else ``rk4``.
     """
 
     step: float = option(0.1, "planner.step", number(positive=True, at_least=1e-3))
@@ -212,7 +213,7 @@ class RolloutOptions(_Options):
     xi: tuple[float, ...] | None = option(None, "planner.xi", optional(numbers(nonempty=True)))
     time_scaling: str = option("constant", "planner.time_scaling", choice(*TIME_SCALINGS))
     sample_spacing: float = option(0.01, "planner.sample_spacing", number(positive=True, at_least=1e-4, at_most=0.1))
-    backend: str = option("rk4", "planner.backend", lambda key, value: _string(key, value))
+    backend: str = option("auto", "planner.backend", lambda key, value: _string(key, value))
 
     def __post_init__(self) -> None:
         super().__post_init__()

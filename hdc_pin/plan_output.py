@@ -22,7 +22,7 @@ from .compose import mesh_files
 from .exceptions import OutputError
 from .files import check_output_file, write_atomically
 from .planfile import Plan, build_plan, parse_plan, write_plan
-from .rollout import Trajectory
+from .rollout import Trajectory, resolve_backend
 from .verify import replay_plan
 
 if TYPE_CHECKING:
@@ -55,7 +55,7 @@ def plan_document(
         segments=segments,
         primitive_joints={p.number: p.names for p in problem.primitives},
         trajectory=trajectory,
-        rollout=problem.task.rollout.to_dict(),
+        rollout={**problem.task.rollout.to_dict(), "backend": resolve_backend(problem.task.rollout.backend)},
         result={},
     )
     return doc, trajectory

@@ -122,6 +122,19 @@ def rate_bound(mode: str, xi: Sequence[float] | None) -> float:
     return 1.0 if mode == "unit" else float(np.linalg.norm(np.asarray(xi, dtype=float)))
 
 
+def singular_norm2_bound(arm: FloatingArm, data: pin.Data, reference: np.ndarray) -> float:
+    """``|n|^2`` at or below which a primitive counts as singular.
+
+    ``|n|`` is compared with ``(max |H_bm|)^m_b`` over the held rows at the
+    ``reference`` configuration (a fixed one, so that the test does not depend
+    on where the integration happens to be), scaled by
+    :data:`SINGULAR_RELATIVE_TOLERANCE`.
+    """
+    _, H_bm = compute_base_and_coupling_inertia(arm, data, reference)
+    scale = max(float(np.abs(H_bm[[r - 3 for r in arm.controlled_rows]]).max()), 1e-300)
+    return (SINGULAR_RELATIVE_TOLERANCE * scale**arm.m_b) ** 2
+
+
 RateFunction = Callable[[Sequence[float], Sequence[float], float], tuple[float, ...]]
 
 
@@ -170,11 +183,7 @@ def make_rate_function(
         w = [s * float(v) for v in xi]
     number = primitive.number
 
-    # Singularity test: |n| against the entries of H^a at the reference configuration (a fixed
-    # one, so that the test does not depend on where q_work happens to be when this is built).
-    _, H_bm = compute_base_and_coupling_inertia(arm, data, q_work if reference is None else reference)
-    scale = max(float(np.abs(H_bm[[r - 3 for r in rows]]).max()), 1e-300)
-    singular_below2 = (SINGULAR_RELATIVE_TOLERANCE * scale**m) ** 2
+    singular_below2 = singular_norm2_bound(arm, data, q_work if reference is None else reference)
 
     def singular(x: Sequence[float]) -> SingularPrimitive:
         return SingularPrimitive(number, np.asarray(x))

@@ -18,15 +18,25 @@ from ..exceptions import OptionError
 from ..model import FloatingArm
 from ..options import RolloutOptions
 from .base import CurveScan, RolloutBackend, RolloutEnd, Segment, Trajectory, smooth_profile
+from .compiled import CompiledIntegrator, compiled_available
 from .rk4 import PathIntegrator
 
 #: Backend name -> class taking ``(arm, start, options, fidelity=...)``.
-BACKENDS: dict[str, type] = {"rk4": PathIntegrator}
+BACKENDS: dict[str, type] = {"rk4": PathIntegrator, "compiled": CompiledIntegrator}
 
 
 def available_backends() -> tuple[str, ...]:
-    """The names ``RolloutOptions.backend`` accepts."""
-    return tuple(BACKENDS)
+    """The names ``RolloutOptions.backend`` accepts here: ``auto`` and the backends that work
+    (``compiled`` only if its extension was built)."""
+    return ("auto", *(name for name in BACKENDS if name != "compiled" or compiled_available()))
+
+
+def resolve_backend(name: str) -> str:
+    """The backend a name stands for: ``auto`` is ``compiled`` where it was built, else ``rk4``
+    (the two give the same numbers: tests/test_backends.py); other names stand for themselves."""
+    if name == "auto":
+        return "compiled" if compiled_available() else "rk4"
+    return name
 
 
 def make_rollout(
@@ -41,14 +51,15 @@ def make_rollout(
         OptionError: An unknown backend name (the message lists the known ones).
     """
     options = options or RolloutOptions()
-    backend = BACKENDS.get(options.backend)
+    backend = BACKENDS.get(resolve_backend(options.backend))
     if backend is None:
-        raise OptionError("planner.backend", f"unknown rollout backend {options.backend!r}; known: {', '.join(BACKENDS)}")
+        raise OptionError("planner.backend", f"unknown rollout backend {options.backend!r}; known: {', '.join(('auto', *BACKENDS))}")
     return backend(arm, start, options, fidelity=fidelity)
 
 
 __all__ = [
     "BACKENDS",
+    "CompiledIntegrator",
     "CurveScan",
     "PathIntegrator",
     "RolloutBackend",
@@ -57,6 +68,8 @@ __all__ = [
     "Segment",
     "Trajectory",
     "available_backends",
+    "compiled_available",
     "make_rollout",
+    "resolve_backend",
     "smooth_profile",
 ]
