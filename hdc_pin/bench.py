@@ -18,9 +18,10 @@ import numpy as np
 import pinocchio as pin
 
 from .compose import example_robot_urdf, mount_arm_on_box
-from .model import FloatingArm, load_floating_arm
+from .model import FloatingArm, load_floating_arm, reach_bound
 from .options import RolloutOptions
-from .rollout import PathIntegrator, Segment
+from .rollout import PathIntegrator, Segment, available_backends, make_rollout
+from .rollout.fidelity import fast_options
 
 _MODELS = Path(__file__).resolve().parent.parent / "models"
 
@@ -57,73 +58,93 @@ def _sequence(count: int, arc: float) -> list[Segment]:
     return [Segment((1 + k % count) * (-1) ** k, arc / 10) for k in range(10)]
 
 
-def bench_arm(name: str, arm: FloatingArm, start: np.ndarray, repeat: int = 5) -> dict:
-    """Rate-evaluation and evaluate costs of one arm, and the integration error."""
+def bench_arm(name: str, arm: FloatingArm, start: np.ndarray, repeat: int = 5, tolerance: float = 1e-3) -> list[dict]:
+    """Rate-evaluation and evaluate costs of one arm per backend and fidelity, and the integration error.
+
+    One row per available backend (``rk4``, ``compiled``) and fidelity: ``fine``
+    (the default options) and ``fast`` (:func:`~hdc_pin.rollout.fidelity.fast_options`
+    for a goal ``tolerance`` [m]). Errors are against the fine options at a 20x
+    finer step.
+    """
     data = arm.create_data()
     q = arm.configuration(start)
     model = arm.model
     bare = _best_time(lambda: pin.computeCentroidalMap(model, data, q), 20000, repeat)
 
-    integrator = PathIntegrator(arm, start)
-    rate = integrator.rate_function(1)
-    y = [float(start[j]) for j in integrator.primitive(1).joints]
+    python = PathIntegrator(arm, start, RolloutOptions(backend="rk4"))
+    rate = python.rate_function(1)
+    y = [float(start[j]) for j in python.primitive(1).joints]
     per_rate = _best_time(lambda: rate(y, y, 0.0), 20000, repeat)
 
-    segments = _sequence(len(integrator.primitives), 8.0)
-    end = integrator.end_state(segments)
-    per_evaluate = _best_time(lambda: integrator.end_state(segments), 200, repeat)
-
-    # Integration error at the default step against a 20x finer reference.
-    fine = PathIntegrator(arm, start, RolloutOptions(step=integrator.options.step / 20))
-    reference = fine.end_state(segments)
-    error = float(np.abs(end.joints - reference.joints).max())
+    segments = _sequence(len(python.primitives), 8.0)
     arc = sum(s.duration for s in segments)
-    return {
-        "model": name,
-        "joints": arm.n,
-        "primitives": len(integrator.primitives),
-        "bare_centroidal_map_us": bare * 1e6,
-        "rate_evaluation_us": per_rate * 1e6,
-        "rate_evaluation_ratio": per_rate / bare,
-        "evaluate_segments": len(segments),
-        "evaluate_arc_rad": arc,
-        "evaluate_rate_evaluations": end.rate_evaluations,
-        "evaluate_ms": per_evaluate * 1e3,
-        "evaluate_in_bare_calls": per_evaluate / bare,
-        "evaluate_per_rate_evaluation_ratio": per_evaluate / end.rate_evaluations / bare,
-        "evaluate_share_in_centroidal_map": end.rate_evaluations * bare / per_evaluate,
-        "step_rad": integrator.options.step,
-        "end_error_per_rad": error / arc,
-        "singular": end.singular,
+    reference = PathIntegrator(arm, start, RolloutOptions(step=RolloutOptions().step / 20)).end_state(segments)
+    fidelities = {
+        "fine": RolloutOptions(),
+        "fast": fast_options(RolloutOptions(), tolerance, 0.5 * reach_bound(arm)),
     }
+    rows = []
+    for backend in (b for b in available_backends() if b != "auto"):
+        for fidelity, options in fidelities.items():
+            rollout = make_rollout(arm, start, options.replace(backend=backend), fidelity=fidelity)
+            end = rollout.end_state(segments)
+            per_evaluate = _best_time(lambda: rollout.end_state(segments), 200, repeat)
+            rows.append(
+                {
+                    "model": name,
+                    "backend": backend,
+                    "fidelity": fidelity,
+                    "joints": arm.n,
+                    "primitives": len(python.primitives),
+                    "bare_centroidal_map_us": bare * 1e6,
+                    "rate_evaluation_us": per_rate * 1e6 if backend == "rk4" else None,
+                    "rate_evaluation_ratio": per_rate / bare if backend == "rk4" else None,
+                    "evaluate_segments": len(segments),
+                    "evaluate_arc_rad": arc,
+                    "evaluate_rate_evaluations": end.rate_evaluations,
+                    "evaluate_ms": per_evaluate * 1e3,
+                    "evaluate_in_bare_calls": per_evaluate / bare,
+                    "evaluate_per_rate_evaluation_ratio": per_evaluate / end.rate_evaluations / bare,
+                    "evaluate_share_in_centroidal_map": end.rate_evaluations * bare / per_evaluate,
+                    "step_rad": options.step,
+                    "step_tolerance_rad": options.step_tolerance,
+                    "end_error_per_rad": float(np.abs(end.joints - reference.joints).max()) / arc,
+                    "end_effector_error_m": float(np.linalg.norm(end.ee_world - reference.ee_world)),
+                    "singular": end.singular,
+                }
+            )
+    return rows
 
 
 def bench_rollout(repeat: int = 5) -> list[dict]:
-    """``hdc-pin bench rollout``: the planar arm and UR5 on a satellite."""
-    rows = [bench_arm("planar3 (paper)", *planar_arm(), repeat=repeat)]
+    """``hdc-pin bench rollout``: the planar arm and UR5 on a satellite, every backend and fidelity."""
+    rows = bench_arm("planar3 (paper)", *planar_arm(), repeat=repeat)
     with tempfile.TemporaryDirectory() as folder:
-        rows.append(bench_arm("ur5 on satellite", *ur5_satellite(Path(folder)), repeat=repeat))
+        rows += bench_arm("ur5 on satellite", *ur5_satellite(Path(folder)), repeat=repeat)
     return rows
 
 
 def format_rollout_table(rows: list[dict]) -> str:
     """A plain-text table of :func:`bench_rollout` rows."""
     header = (
-        f"{'model':18s} {'bare us':>8s} {'rate us':>8s} {'ratio':>6s} "
-        f"{'eval ms':>8s} {'bare calls':>10s} {'rates':>6s} {'in ccm':>7s} {'err/rad':>9s}"
+        f"{'model':18s} {'backend':8s} {'fidel.':6s} {'bare us':>8s} {'rate us':>8s} {'ratio':>6s} "
+        f"{'eval ms':>8s} {'bare calls':>10s} {'rates':>6s} {'in ccm':>7s} {'err/rad':>9s} {'ee err m':>9s}"
     )
     lines = [header, "-" * len(header)]
     for r in rows:
+        rate = "-" if r["rate_evaluation_us"] is None else f"{r['rate_evaluation_us']:8.3f}"
+        ratio = "-" if r["rate_evaluation_ratio"] is None else f"{r['rate_evaluation_ratio']:6.2f}"
         lines.append(
-            f"{r['model']:18s} {r['bare_centroidal_map_us']:8.3f} {r['rate_evaluation_us']:8.3f} "
-            f"{r['rate_evaluation_ratio']:6.2f} {r['evaluate_ms']:8.3f} {r['evaluate_in_bare_calls']:10.0f} "
+            f"{r['model']:18s} {r['backend']:8s} {r['fidelity']:6s} {r['bare_centroidal_map_us']:8.3f} {rate:>8s} "
+            f"{ratio:>6s} {r['evaluate_ms']:8.3f} {r['evaluate_in_bare_calls']:10.0f} "
             f"{r['evaluate_rate_evaluations']:6d} {100 * r['evaluate_share_in_centroidal_map']:6.1f}% "
-            f"{r['end_error_per_rad']:9.2e}"
+            f"{r['end_error_per_rad']:9.2e} {r['end_effector_error_m']:9.2e}"
         )
     lines.append(
-        "ratio: one rate evaluation / one bare pin.computeCentroidalMap; bare calls: one evaluate of a "
+        "ratio: one Python rate evaluation / one bare pin.computeCentroidalMap; bare calls: one evaluate of a "
         "10-segment, 8-rad sequence in units of the bare call; in ccm: share of that evaluate spent in the "
-        "centroidal map; err/rad: end-point joint error per rad of arc at the default step vs a 20x finer one."
+        "centroidal map; err/rad, ee err: end-point joint error per rad of arc and end-effector error against "
+        "the fine options at a 20x finer step; fast: the search fidelity for a 1 mm goal tolerance."
     )
     return "\n".join(lines)
 

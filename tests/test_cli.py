@@ -157,6 +157,22 @@ def test_usage_errors_are_one_line(capsys):
     assert err.count("\n") == 1
 
 
+def test_bench_rollout_rows(capsys):
+    """bench rollout: every backend at both fidelities; the fast fidelity needs fewer rate evaluations
+    and keeps the end effector well inside a 1 mm tolerance; backends agree on the numbers."""
+    assert main(["bench", "rollout", "--repeat", "1", "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    backends = {r["backend"] for r in rows}
+    assert "rk4" in backends and {(r["model"], r["fidelity"]) for r in rows} >= {("ur5 on satellite", "fast"), ("planar3 (paper)", "fine")}
+    for model in {r["model"] for r in rows}:
+        by = {(r["backend"], r["fidelity"]): r for r in rows if r["model"] == model}
+        for backend in backends:
+            fine, fast = by[(backend, "fine")], by[(backend, "fast")]
+            assert fast["evaluate_rate_evaluations"] < fine["evaluate_rate_evaluations"]
+            assert fast["end_effector_error_m"] < 0.01 * 1e-3 and fine["end_error_per_rad"] < 1e-8
+            assert fast["evaluate_rate_evaluations"] == by[("rk4", "fast")]["evaluate_rate_evaluations"]
+
+
 def test_bench_planner_rows(capsys):
     """bench planner: the paper's study by default; --spatial adds the three spatial arms."""
     assert main(["bench", "planner", "--methods", "hdc", "--targets", "2", "--seeds", "1", "--json"]) == 0
