@@ -41,6 +41,8 @@ class RunOutcome:
             was reached, or in all when it was not.
         wall_time: Seconds until the goal was reached, or in all.
         error: Final (best feasible) end-effector error [m].
+        fidelity_gap: hdc-pin: the plan's fast-vs-fine end-effector distance [m]
+            (:attr:`~hdc_pin.planner.PlanResult.fidelity_gap`); None for the others.
     """
 
     method: str
@@ -48,6 +50,7 @@ class RunOutcome:
     evaluations: int
     wall_time: float
     error: float
+    fidelity_gap: float | None = None
 
 
 def run_hdc(problem: Problem, seed: int, budget: int) -> RunOutcome:
@@ -55,7 +58,7 @@ def run_hdc(problem: Problem, seed: int, budget: int) -> RunOutcome:
     from .planner import plan
 
     result = plan(problem, seed=seed, max_evaluations=budget)
-    return RunOutcome("hdc-pin", result.reached, result.evaluations, result.wall_time, result.error)
+    return RunOutcome("hdc-pin", result.reached, result.evaluations, result.wall_time, result.error, result.fidelity_gap)
 
 
 class _Tracker:

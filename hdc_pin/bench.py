@@ -200,6 +200,7 @@ def _summary(case: str, method: str, outcomes: list, budget: int) -> dict:
         "median_wall_time": float(np.median([o.wall_time for o in outcomes])),
         "median_final_error": float(np.median([o.error for o in outcomes])),
         "max_final_error": float(np.max([o.error for o in outcomes])),
+        "max_fidelity_gap": max((o.fidelity_gap for o in outcomes if o.fidelity_gap is not None), default=None),
     }
 
 

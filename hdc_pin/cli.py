@@ -181,6 +181,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
             "arc": result.arc,
             "segment_count": result.segment_count,
             **({"compression": result.compression} if result.compression else {}),
+            **({"fidelity_gap": result.fidelity_gap} if result.fidelity_gap is not None else {}),
             **({"blocked": result.blocked} if result.blocked else {}),
             **({"reason": why} if why else {}),
         },

@@ -78,6 +78,8 @@ class PlanResult:
         steer_iterations: Long mode: steering iterations.
         compression: Long mode: ``segments_before``, ``arc_before``, ``segments_after``, ``arc_after``.
         slot_error: Auto mode: the slot search's best error before steering on [m].
+        fidelity_gap: ``search_rollout = "fast"``: distance between the end effector of the
+            returned plan at the fast fidelity and at the task's own [m] (None otherwise).
     """
 
     reached: bool
@@ -102,6 +104,7 @@ class PlanResult:
     steer_iterations: int = 0
     compression: dict | None = None
     slot_error: float | None = None
+    fidelity_gap: float | None = None
 
 
 class _MadsBlackbox:
@@ -262,6 +265,11 @@ def _result(
         except SingularPrimitive as e:
             best = ctx.memo[key] = dataclasses.replace(best, singular=e.primitive)
     reached = ctx.feasible(best) and best.error <= ctx.problem.tolerance
+    gap = None
+    if ctx.fidelity == "fast":  # how far the search's rollout of the answer was from the plan's
+        fast = ctx.memo.get(key) or ctx.problem.evaluate(*key, fidelity="fast")
+        gap = float(np.linalg.norm(fast.end_effector - best.end_effector))
+        gap = gap if math.isfinite(gap) else None
     counts = ctx.ledger.counts()
     arc = float(sum(t for p, t in zip(c, x) if p != 0))
     return PlanResult(
@@ -288,6 +296,7 @@ def _result(
         arc=arc,
         segment_count=sum(1 for p, t in zip(c, x) if p != 0 and t > 0),
         collision=None if best.collision is None else best.collision[1].pair,
+        fidelity_gap=gap,
         **(extras or {}),
     )
 
