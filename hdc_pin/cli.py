@@ -296,6 +296,7 @@ def _cmd_verify(args: argparse.Namespace) -> int:
         or exceeds(report["attitude_deviation_max"], args.max_attitude_deviation)
         or exceeds(report["end_effector_error_to_goal"], args.max_position_error)
         or (args.min_clearance is not None and closest is not None and not closest >= args.min_clearance)
+        or not report["rate_limits_held"]
     )
     return 1 if failed else 0
 

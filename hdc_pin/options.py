@@ -27,7 +27,7 @@ from typing import Any, TypeVar
 from .exceptions import OptionError
 
 RATE_MODES = ("unit", "paper")
-TIME_SCALINGS = ("constant", "smooth")
+TIME_SCALINGS = ("constant", "smooth", "limits")
 DIRECTIONS = ("both", "positive")
 PLANNER_MODES = ("auto", "slots", "long")
 
@@ -197,8 +197,10 @@ class RolloutOptions(_Options):
         step_tolerance: Local error bound of one step [rad].
         rate_mode: ``"unit"`` (a duration is a joint arc [rad]) or ``"paper"`` (eq. 11).
         xi: The paper's constant ``xi`` (m_b + 1,) [rad/s], needed in paper mode.
-        time_scaling: ``"constant"`` (the paper's constant ``xi``) or ``"smooth"``
-            (rest to rest per segment, same path).
+        time_scaling: ``"constant"`` (the paper's constant ``xi``), ``"smooth"``
+            (rest to rest per segment, same path) or ``"limits"`` (the plan file's
+            samples timed rest to rest and time-optimally under the joint velocity and
+            acceleration limits, :mod:`hdc_pin.retime`; the rollout itself is ``constant``).
         sample_spacing: Dense output: largest joint motion between samples [rad],
             in [1e-4, 0.1] (the problem also bounds the samples of a whole trajectory).
         backend: The rollout backend (:func:`hdc_pin.rollout.available_backends`).

@@ -35,10 +35,23 @@ COMPOSED_URDF_SUFFIX = ".robot.urdf"
 def plan_document(
     problem: Problem, out: str | Path, primitives: Sequence[int], durations: Sequence[float], urdf_path: Path
 ) -> tuple[dict, Trajectory]:
-    """The plan document of ``(P, T)`` for a plan file at ``out`` pointing at ``urdf_path`` (its ``result`` still empty)."""
+    """The plan document of ``(P, T)`` for a plan file at ``out`` pointing at ``urdf_path`` (its ``result`` still empty).
+
+    With ``planner.time_scaling = "limits"`` the samples are timed under the
+    problem's joint rate limits (:func:`hdc_pin.retime.retime_segments`): the
+    segments' ``duration`` is then their time [s], ``tau`` their path-parameter span.
+    """
     segments = problem.to_segments(primitives, durations)
     problem.check_sequence([s.primitive for s in segments], [s.duration for s in segments])
-    trajectory = problem.integrator.trajectory(segments)
+    timed = {}
+    if problem.rate_limits is not None:
+        from .retime import retime_segments, timed_plan_fields
+
+        retimed = retime_segments(problem.integrator, segments, *problem.rate_limits)
+        trajectory = retimed.trajectory
+        segments, timed = timed_plan_fields(segments, retimed, *problem.rate_limits)
+    else:
+        trajectory = problem.integrator.trajectory(segments)
     arm = problem.arm
     doc = build_plan(
         plan_path=Path(out),
@@ -57,8 +70,25 @@ def plan_document(
         trajectory=trajectory,
         rollout=problem.task.rollout.to_dict(),
         result={},
+        **timed,
     )
+    if problem.rate_limits is not None:
+        doc["timing"] = retimed.stats
     return doc, trajectory
+
+
+def result_figures(trajectory: Trajectory, goal: np.ndarray, tolerance: float, report: dict) -> dict:
+    """The measured entries of a plan's ``result`` block: status, end-effector error [m],
+    joint-limit violation and margin [rad] of the samples, the replay's attitude deviation [rad]."""
+    error = float(np.linalg.norm(trajectory.end_effector[-1] - goal))
+    return {
+        "status": "reached" if error <= tolerance and trajectory.violation == 0.0 else "not_reached",
+        "position_error": error,
+        "joint_limit_violation": trajectory.violation,
+        "joint_limit_margin": trajectory.margin,
+        "attitude_deviation_max": report["attitude_deviation_max"],
+        "end_effector": trajectory.end_effector[-1].tolist(),
+    }
 
 
 def composed_urdf_path(out: str | Path) -> Path:
@@ -153,16 +183,7 @@ def write_problem_plan(
             except OSError as e:
                 raise OutputError(urdf, f"cannot write the composed URDF ({e.strerror or e})") from e
         report = replay_plan(parse_plan(doc, out)).report
-        error = float(np.linalg.norm(trajectory.end_effector[-1] - problem.goal))
-        doc["result"] = {
-            "status": "reached" if error <= problem.tolerance and trajectory.violation == 0.0 else "not_reached",
-            "position_error": error,
-            "joint_limit_violation": trajectory.violation,
-            "joint_limit_margin": trajectory.margin,
-            "attitude_deviation_max": report["attitude_deviation_max"],
-            "end_effector": trajectory.end_effector[-1].tolist(),
-            **(result or {}),
-        }
+        doc["result"] = {**result_figures(trajectory, problem.goal, problem.tolerance, report), **(result or {})}
         try:
             write_plan(out, doc)
         except OSError as e:

@@ -45,6 +45,8 @@ class Plan:
         segments: The signed ``(P, T)`` segments.
         time, joints_path, joint_velocities, base_position, base_orientation_xyzw,
         end_effector_path, segment_index: The trajectory arrays.
+        joint_accelerations: (N, n) [rad/s^2], or None when the file has none
+            (only a plan timed under limits has them).
     """
 
     path: Path
@@ -67,6 +69,7 @@ class Plan:
     base_orientation_xyzw: np.ndarray
     end_effector_path: np.ndarray
     segment_index: np.ndarray
+    joint_accelerations: np.ndarray | None = None
 
     @property
     def result(self) -> dict:
@@ -92,14 +95,23 @@ def build_plan(
     trajectory: Trajectory,
     rollout: dict[str, Any],
     result: dict[str, Any],
+    segment_taus: Sequence[float] | None = None,
+    rate_limits: dict[str, list[float]] | None = None,
 ) -> dict:
-    """The JSON document of a plan (``robot.urdf`` made relative to the plan's folder)."""
+    """The JSON document of a plan (``robot.urdf`` made relative to the plan's folder).
+
+    A plan timed under limits (:mod:`hdc_pin.retime`) also gives ``segment_taus``
+    (each segment's path-parameter span, written as ``segments[].tau``),
+    ``rate_limits`` (``robot.velocity_limits`` [rad/s] and
+    ``robot.acceleration_limits`` [rad/s^2]) and a trajectory with
+    ``joint_accelerations``.
+    """
     try:
         urdf = os.path.relpath(urdf_path, Path(plan_path).resolve().parent)
     except ValueError:  # another drive on Windows
         urdf = str(urdf_path)
     seg_rows = []
-    for seg in segments:
+    for k, seg in enumerate(segments):
         i = abs(seg.primitive)
         seg_rows.append(
             {
@@ -107,9 +119,10 @@ def build_plan(
                 "joints": list(primitive_joints[i]) if i else [],
                 "direction": (seg.primitive > 0) - (seg.primitive < 0),
                 "duration": seg.duration,
+                **({"tau": float(segment_taus[k])} if segment_taus is not None else {}),
             }
         )
-    return {
+    doc = {
         "format": FORMAT,
         "version": VERSION,
         "robot": {
@@ -137,6 +150,11 @@ def build_plan(
         },
         "result": result,
     }
+    if trajectory.joint_accelerations is not None:
+        doc["trajectory"]["joint_accelerations"] = trajectory.joint_accelerations.tolist()
+    if rate_limits:
+        doc["robot"].update(rate_limits)
+    return doc
 
 
 def write_plan(path: str | Path, plan: dict) -> None:
@@ -331,4 +349,7 @@ def parse_plan(doc: Any, path: str | Path) -> Plan:
         base_orientation_xyzw=quaternions,
         end_effector_path=_array(doc, "trajectory.end_effector", (N, 3), path),
         segment_index=segment_index,
+        joint_accelerations=_array(doc, "trajectory.joint_accelerations", (N, n), path)
+        if "joint_accelerations" in doc["trajectory"]
+        else None,
     )

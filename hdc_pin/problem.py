@@ -177,6 +177,8 @@ class Problem:
         max_duration: Upper bound of each duration [s].
         initial_primitives, initial_durations: The initial guess ``(P, T)``.
         urdf_path: The URDF file the model was built from, or None if composed.
+        rate_limits: ``(velocity [rad/s], acceleration [rad/s^2])`` limits (n,) each, the
+            plan file's samples are timed under (``planner.time_scaling = "limits"``), else None.
 
     Raises:
         HdcPinError: A task the model does not fit (joints, frames, limits,
@@ -207,7 +209,18 @@ class Problem:
         self.max_duration = space.max_duration if space.max_duration is not None else 2 * math.pi / speed
         self._check_cost(speed)
         self.urdf_path = arm.urdf_path
+        self.rate_limits = self._rate_limits(task, arm)
         self.initial_primitives, self.initial_durations = self._initial_guess()
+
+    @staticmethod
+    def _rate_limits(task: PlanningTask, arm: FloatingArm) -> tuple[np.ndarray, np.ndarray] | None:
+        """The joint rate limits of ``time_scaling = "limits"`` (checked always, needed then)."""
+        from .rate_limits import acceleration_limits, require_velocity_limits
+
+        accelerations = acceleration_limits(task.robot.max_acceleration, arm.joint_names, "robot.max_acceleration")
+        if task.rollout.time_scaling != "limits":
+            return None
+        return require_velocity_limits(arm, str(task.robot.urdf or task.robot.arm or "the URDF")), accelerations
 
     @classmethod
     def from_scenario(cls, path: str | Path, target: Sequence[float] | None = None) -> Problem:

@@ -72,6 +72,9 @@ class RobotSpec:
         joint_limits: Per-joint (lower, upper) [rad] override, or one pair for all.
         srdf: An SRDF whose ``disable_collisions`` pairs are not checked (None:
             example-robot-data's own for ``arm``, else none).
+        max_acceleration: Joint acceleration limit [rad/s^2]: one for every planned
+            joint, one per planned joint, or None (the default of
+            :data:`hdc_pin.rate_limits.DEFAULT_MAX_ACCELERATION`).
     """
 
     end_effector: str
@@ -83,6 +86,7 @@ class RobotSpec:
     joints: tuple[str, ...] | None = None
     joint_limits: tuple[tuple[float, float], ...] | None = None
     srdf: Path | None = None
+    max_acceleration: float | tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
         given = [name for name in ("urdf", "urdf_text", "arm") if getattr(self, name) is not None]
@@ -104,6 +108,10 @@ class RobotSpec:
                 if not (math.isfinite(lo) and math.isfinite(hi)) or lo >= hi:
                     raise ScenarioError("robot.joint_limits_deg", f"pair {i} must be finite numbers with lower < upper: {lo}, {hi}")
             object.__setattr__(self, "joint_limits", pairs)
+        if self.max_acceleration is not None:
+            from .rate_limits import check_max_acceleration
+
+            object.__setattr__(self, "max_acceleration", check_max_acceleration("robot.max_acceleration", self.max_acceleration))
 
     @property
     def srdf_path(self) -> Path | None:

@@ -36,7 +36,7 @@ else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
 _KEYS = {
-    "robot": {"urdf", "arm", "base", "end_effector", "controlled_axes", "joints", "joint_limits_deg", "srdf"},
+    "robot": {"urdf", "arm", "base", "end_effector", "controlled_axes", "joints", "joint_limits_deg", "srdf", "max_acceleration"},
     "start": {"joints_deg", "joints"},
     "goal": {"position", "offset", "tolerance"},
     "planner": planner_table_keys(),
@@ -136,6 +136,7 @@ def _parse_robot(folder: Path, robot: dict) -> RobotSpec:
         joints=joints,
         joint_limits=limits,
         srdf=folder / _check_string("robot.srdf", robot["srdf"]) if "srdf" in robot else None,
+        max_acceleration=robot.get("max_acceleration"),
     )
 
 

@@ -20,7 +20,9 @@ kind. From the plan's samples alone (joints, joint velocities, times) it
    the end effector from forward kinematics of the integrated pose against
    the plan's samples and the goal, the CoM drift, the joint-limit margin and
    the smallest distance between non-adjacent collision bodies (coal),
-5. cross-checks the plan's own records against the replay and the model
+5. measures the largest joint velocity and acceleration against the limits
+   (:func:`hdc_pin.rate_limits.rate_limit_report`),
+6. cross-checks the plan's own records against the replay and the model
    (``record_mismatches``): its segments (primitive numbers, the joints that
    move and the time each segment spans), its recorded end effector, base
    positions and result figures.
@@ -43,6 +45,7 @@ from .model import FloatingArm, load_floating_arm
 from .momentum import solve_base_twist
 from .planfile import Plan
 from .primitives import enumerate_primitives
+from .rate_limits import rate_limit_report
 
 _GAUSS = (0.5 - math.sqrt(3) / 6, 0.5 + math.sqrt(3) / 6)
 _MAGNUS = math.sqrt(3) / 12
@@ -165,7 +168,8 @@ def replay_plan(plan: Plan, substeps: int = 1, collision_checks: int | None = No
         [rad], ``goal_reached`` (error to goal <= tolerance),
         ``collision_distance_min`` [m] with its ``collision_pair`` over the pairs of
         :class:`~hdc_pin.collision.CollisionChecker` (None without collision geometry),
-        ``record_mismatches`` (:func:`record_mismatches`) and ``non_finite`` (the keys
+        the joint rate figures of :func:`hdc_pin.rate_limits.rate_limit_report`
+        (``rate_limits_held`` among them), ``record_mismatches`` (:func:`record_mismatches`) and ``non_finite`` (the keys
         whose figures were not finite and are None in the report).
     """
     if substeps < 1:
@@ -257,6 +261,7 @@ def replay_plan(plan: Plan, substeps: int = 1, collision_checks: int | None = No
             "goal_reached": error_to_goal <= plan.tolerance,
         }
     report.update(clearance)
+    report.update(rate_limit_report(plan, arm))
     report["record_mismatches"] = record_mismatches(plan, arm, report)
     report["non_finite"] = _null_non_finite(report)
     return Replay(

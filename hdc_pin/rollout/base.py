@@ -90,6 +90,8 @@ class Trajectory:
         segment: (N,) index of the segment each sample belongs to.
         violation: Largest joint-limit excess over the samples [rad].
         margin: Smallest distance to a joint limit over the samples [rad].
+        joint_accelerations: (N, n) [rad/s^2], or None: only a trajectory timed
+            under limits (:mod:`hdc_pin.retime`) has them.
     """
 
     time: np.ndarray
@@ -101,6 +103,7 @@ class Trajectory:
     segment: np.ndarray
     violation: float
     margin: float
+    joint_accelerations: np.ndarray | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -166,6 +169,17 @@ class RolloutBackend(Protocol):
     ) -> Trajectory:
         """Dense samples of ``segments`` (at most ``sample_spacing``, default ``options.sample_spacing``),
         from the start or from joints ``start``."""
+        ...
+
+    def curve_samples(self, phi: np.ndarray, signed_primitive: int, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Joints (K, n) [rad] and rates ``d phi / d tau`` (K, n) at the non-decreasing parameter
+        values ``tau`` (K,) along one primitive's curve from ``phi`` (the planning rollout's
+        curve: the sample at ``tau[-1]`` is its end point). Any time law ``tau(t)`` evaluated
+        here stays on the curve, hence reactionless (:mod:`hdc_pin.retime`).
+
+        Raises:
+            SingularPrimitive: The primitive becomes singular before ``tau[-1]``.
+        """
         ...
 
     def joint_rate(self, phi: np.ndarray, signed_primitive: int) -> np.ndarray:

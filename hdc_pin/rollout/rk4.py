@@ -362,7 +362,6 @@ class PathIntegrator:
         sample is the planning end point.
         """
         opts = self.options
-        joints = list(self.primitive(seg.primitive).joints)
         smooth = opts.time_scaling == "smooth"
         peak = SMOOTH_PEAK_RATE if smooth else 1.0
         T = seg.duration
@@ -375,21 +374,47 @@ class PathIntegrator:
         else:
             tau, dsigma = T * u, np.ones_like(u)
         tau[-1] = T
+        out_phi, rates = self.curve_samples(phi, seg.primitive, tau)
+        return T * u, out_phi, rates * dsigma[:, None]
+
+    def curve_samples(self, phi: np.ndarray, signed_primitive: int, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Joints and rates at parameter values ``tau`` along one primitive's curve from ``phi``.
+
+        The curve is integrated with the planning steps up to ``tau[-1]`` (the
+        nodes of :meth:`end_state`, bit for bit), and each sample is one more
+        RK4 step from the node before it, so the last sample is the planning
+        end point of a segment of length ``tau[-1]``.
+
+        Args:
+            phi: (n,) joints at ``tau = 0`` [rad].
+            signed_primitive: The signed primitive (not 0).
+            tau: (K,) non-decreasing parameter values in ``[0, tau[-1]]`` [rad or s].
+
+        Returns:
+            ``(K, n)`` joints [rad] and ``(K, n)`` rates ``d phi / d tau`` (locked joints 0).
+
+        Raises:
+            SingularPrimitive: The primitive becomes singular before ``tau[-1]``.
+        """
+        opts = self.options
+        joints = list(self.primitive(signed_primitive).joints)
+        phi = np.asarray(phi, dtype=float)
+        tau = np.asarray(tau, dtype=float)
         self.arm.configuration(phi, out=self.q_work)
         y0 = [phi[j] for j in joints]
-        rate = self.rate_function(seg.primitive)
+        rate = self.rate_function(signed_primitive)
         k0 = rate(y0, y0, 0.0)
         nodes = [(0.0, y0, k0)]
-        self._advance(seg.primitive, y0, None, T, opts.step / self._speed, nodes=nodes)
+        self._advance(signed_primitive, y0, None, float(tau[-1]), opts.step / self._speed, nodes=nodes)
         node_times = [t for t, _, _ in nodes]
-        out_phi = np.repeat(phi[None, :], count + 1, axis=0)
-        out_v = np.zeros((count + 1, self.arm.n))
+        out_phi = np.repeat(phi[None, :], tau.size, axis=0)
+        out_v = np.zeros((tau.size, self.arm.n))
         for i, target in enumerate(tau):
             k = min(bisect.bisect_right(node_times, float(target)) - 1, len(nodes) - 1)
             t_node, y, k1 = nodes[k]
             gap = float(target) - t_node
             if gap > 0.0:
-                y, k1, _ = self._advance(seg.primitive, y, k1, gap, gap)
+                y, k1, _ = self._advance(signed_primitive, y, k1, gap, gap)
             out_phi[i, joints] = y
-            out_v[i, joints] = np.multiply(k1, dsigma[i])
-        return T * u, out_phi, out_v
+            out_v[i, joints] = k1
+        return out_phi, out_v

@@ -1,0 +1,461 @@
+"""Time-optimal timing of a plan under joint velocity and acceleration limits, rest to rest per segment.
+
+Why rest to rest, and why only the time law changes
+---------------------------------------------------
+Segment ``j`` of a plan follows one primitive's curve ``phi(tau)``,
+``d phi / d tau = f(phi)`` (:mod:`hdc_pin.rollout.base`; in ``unit`` rate
+mode ``tau`` is the joint arc [rad]). The momentum constraint
+``H_b w_b + H_bm qdot = 0`` is linear in the joint rates with no drift, so
+*any* monotone time law ``tau(t)`` keeps the base attitude fixed, as long as
+the samples lie on the curve. A switch of primitive is a corner of the
+joint path, so a finite acceleration needs the arm at rest there: every
+moving segment is timed from rest to rest, and the boundary sample is shared
+by the two segments (zero velocity on both sides: no velocity jump, no
+doubled sample, times strictly increasing).
+
+The time law
+------------
+With ``s = tau`` the path parameter, ``sdot = ds/dt`` and ``sddot``:
+
+    qdot   = f(phi) sdot
+    qddot  = (Df f)(phi) sdot^2 + f(phi) sddot
+
+and the limits ``|qdot_i| <= v_i`` (URDF ``velocity``), ``|qddot_i| <= a_i``
+(``[robot] max_acceleration``) are linear in ``x = sdot^2`` and
+``u = sddot``. The time-optimal ``x(s)`` under them, with ``x = 0`` at both
+ends, is computed by TOPP-RA (the ``toppra`` library, reachability analysis,
+its ``seidel`` LP solver) on a grid ``s_0 = 0 < ... < s_K = T`` of the
+segment (``K = ceil(T |f|_max / sample_spacing)``, at least
+:data:`MIN_GRID_INTERVALS`), with the *interpolation* discretization: the
+constraints of interval ``k`` hold at both its ends with its constant
+``u_k``. Between grid points ``u`` is constant and ``x`` linear in ``s``:
+
+    dt_k = 2 (s_{k+1} - s_k) / (sdot_k + sdot_{k+1})
+
+The geometry is the project's own: the samples are the rollout's curve at
+the grid points (:meth:`RolloutBackend.curve_samples`, one RK4 step from
+the planning nodes), ``f`` is the rollout's rate there and ``Df f`` the
+central difference ``(f(phi + e f) - f(phi - e f)) / 2e`` with
+``e =`` :data:`DERIVATIVE_STEP` (the derivative of ``f`` along the curve;
+truncation ``O(e^2)``, rounding ``O(1e-16 / e)``, both below 1e-9). The
+library's spline is never used.
+
+Samples, and what is checked
+----------------------------
+A retimed trajectory has one sample per grid point; the recorded
+acceleration of a sample is the one of the interval that starts there
+(the last sample of a segment: the interval that ends there), since
+``sddot`` is piecewise constant. Checked at every sample with both
+neighbouring intervals' ``u`` (what TOPP-RA enforces), and at the midpoint
+of every interval (where TOPP-RA enforces nothing; reported as
+``*_between_samples``). A stay (primitive 0) keeps its duration at rest.
+"""
+
+from __future__ import annotations
+
+import math
+import time as _time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .exceptions import HdcPinError, OutputError, PlanFileError
+from .files import check_output_file
+from .planfile import Plan
+from .rate_limits import limit_ratio
+from .rollout import RolloutBackend, Segment, Trajectory
+
+#: Name of the time-law library, recorded in a retimed plan.
+LIBRARY = "toppra"
+#: Fewest grid intervals of a moving segment (a rest-to-rest law needs a few).
+MIN_GRID_INTERVALS = 8
+#: Step of the central difference ``Df f`` along the curve [rad of tau].
+DERIVATIVE_STEP = 1e-5
+
+
+class RetimeError(HdcPinError):
+    """The time-law solver found no rest-to-rest law for a segment (it should always exist)."""
+
+    def __init__(self, segment: int, reason: str) -> None:
+        self.segment = segment
+        super().__init__(f"segment {segment + 1}: {reason}")
+
+
+@dataclass(frozen=True, eq=False)
+class SegmentLaw:
+    """The time law of one moving segment on its grid.
+
+    Attributes:
+        tau: (K+1,) grid of the path parameter [rad or s].
+        joints: (K+1, n) the curve at the grid [rad].
+        rate: (K+1, n) ``f = d phi / d tau`` at the grid.
+        curvature: (K+1, n) ``Df f = d^2 phi / d tau^2`` at the grid.
+        sdot: (K+1,) ``d tau / d t`` [1/s] (0 at both ends).
+        sddot: (K,) ``d^2 tau / d t^2`` of each interval [1/s^2].
+        time: (K+1,) time from the segment's start [s].
+    """
+
+    tau: np.ndarray
+    joints: np.ndarray
+    rate: np.ndarray
+    curvature: np.ndarray
+    sdot: np.ndarray
+    sddot: np.ndarray
+    time: np.ndarray
+
+    @property
+    def velocities(self) -> np.ndarray:
+        """(K+1, n) joint velocities ``f sdot`` [rad/s]."""
+        return self.rate * self.sdot[:, None]
+
+    def accelerations(self, side: str = "record") -> np.ndarray:
+        """(K+1, n) joint accelerations ``Df f sdot^2 + f sddot`` [rad/s^2].
+
+        ``side``: ``"after"`` (the interval starting at the sample; the last
+        sample uses the one ending there), ``"before"`` (the interval ending
+        there; the first uses the one starting there), ``"record"`` = ``"after"``.
+        """
+        u = np.concatenate([self.sddot, self.sddot[-1:]]) if side in ("after", "record") else np.concatenate([self.sddot[:1], self.sddot])
+        return self.curvature * (self.sdot**2)[:, None] + self.rate * u[:, None]
+
+
+@dataclass(frozen=True, eq=False)
+class Retimed:
+    """A plan's trajectory timed under the limits.
+
+    Attributes:
+        trajectory: The samples, with ``joint_accelerations``.
+        durations: (h,) the time of each segment [s] (a stay keeps its own).
+        taus: (h,) the path-parameter span of each segment (the unit-rate durations).
+        stats: Figures of the timing (plain JSON data, see :func:`retime_segments`).
+    """
+
+    trajectory: Trajectory
+    durations: np.ndarray
+    taus: np.ndarray
+    stats: dict
+
+
+def curvature_along(rollout: RolloutBackend, joints: np.ndarray, rate: np.ndarray, signed_primitive: int) -> np.ndarray:
+    """``Df f`` (K, n) at the curve points ``joints`` (K, n) with rates ``rate`` (K, n): central difference along ``f``."""
+    e = DERIVATIVE_STEP
+    out = np.empty_like(rate)
+    for k, (p, f) in enumerate(zip(joints, rate)):
+        out[k] = (rollout.joint_rate(p + e * f, signed_primitive) - rollout.joint_rate(p - e * f, signed_primitive)) / (2 * e)
+    return out
+
+
+def _grid_intervals(rate_bound: float, length: float, spacing: float) -> int:
+    """Grid intervals of a segment: no joint moves more than ``spacing`` between grid points."""
+    return max(MIN_GRID_INTERVALS, math.ceil(length * rate_bound / spacing - 1e-9))
+
+
+class _CurvePath:
+    """A toppra geometric path (``__call__(s, order)``, ``dof``, ``path_interval``) over the actuated joints.
+
+    It answers at the grid points from the precomputed curve, and anywhere
+    else by evaluating the rollout's curve there (toppra only asks at the grid).
+    """
+
+    def __init__(self, rollout: RolloutBackend, phi0: np.ndarray, signed_primitive: int, tau, joints, rate, curvature, active):
+        self.rollout, self.phi0, self.p, self.active = rollout, phi0, signed_primitive, active
+        self.tau, self.values = tau, (joints[:, active], rate[:, active], curvature[:, active])
+
+    @property
+    def dof(self) -> int:
+        return len(self.active)
+
+    @property
+    def path_interval(self) -> np.ndarray:
+        return np.array([self.tau[0], self.tau[-1]])
+
+    def __call__(self, ss, order: int = 0) -> np.ndarray:
+        ss = np.asarray(ss, dtype=float)
+        flat = np.atleast_1d(ss)
+        index = np.searchsorted(self.tau, flat)
+        if np.all(index < self.tau.size) and np.array_equal(self.tau[np.minimum(index, self.tau.size - 1)], flat):
+            out = self.values[order][index]
+        else:  # off the grid: evaluate the curve there
+            order_ = np.argsort(flat)
+            joints, rate = self.rollout.curve_samples(self.phi0, self.p, np.concatenate([[0.0], flat[order_]]))
+            joints, rate = joints[1:], rate[1:]
+            value = (joints, rate, curvature_along(self.rollout, joints, rate, self.p))[order]
+            out = np.empty((flat.size, self.rollout.arm.n))
+            out[order_] = value
+            out = out[:, self.active]
+        return out[0] if ss.ndim == 0 else out
+
+
+def segment_law(
+    rollout: RolloutBackend,
+    phi0: np.ndarray,
+    segment: Segment,
+    velocity_limits: np.ndarray,
+    acceleration_limits: np.ndarray,
+    spacing: float,
+    index: int = 0,
+) -> SegmentLaw:
+    """The time-optimal rest-to-rest law of one moving segment (see the module docstring).
+
+    Raises:
+        RetimeError: toppra returned no parametrization.
+        SingularPrimitive: The primitive becomes singular along the segment.
+    """
+    import toppra
+    import toppra.algorithm
+    import toppra.constraint
+
+    toppra.setup_logging("WARNING")
+    T = segment.duration
+    active = list(rollout.primitive(segment.primitive).joints)
+    probe = rollout.joint_rate(phi0, segment.primitive)
+    count = _grid_intervals(max(1e-12, float(np.max(np.abs(probe)))), T, spacing)
+    tau = np.linspace(0.0, T, count + 1)
+    joints, rate = rollout.curve_samples(phi0, segment.primitive, tau)
+    peak = float(np.max(np.abs(rate)))
+    if _grid_intervals(peak, T, spacing) > count:  # the rate grows along the curve (paper mode): finer grid
+        tau = np.linspace(0.0, T, _grid_intervals(peak, T, spacing) + 1)
+        joints, rate = rollout.curve_samples(phi0, segment.primitive, tau)
+    tau[-1] = T
+    curvature = curvature_along(rollout, joints, rate, segment.primitive)
+    path = _CurvePath(rollout, phi0, segment.primitive, tau, joints, rate, curvature, active)
+    v = velocity_limits[active]
+    a = acceleration_limits[active]
+    constraints = [
+        toppra.constraint.JointVelocityConstraint(np.column_stack([-v, v])),
+        toppra.constraint.JointAccelerationConstraint(
+            np.column_stack([-a, a]), discretization_scheme=toppra.constraint.DiscretizationType.Interpolation
+        ),
+    ]
+    solver = toppra.algorithm.TOPPRA(constraints, path, gridpoints=tau, solver_wrapper="seidel")
+    sddot, sdot, _ = solver.compute_parameterization(0.0, 0.0)
+    if sdot is None or sddot is None or not (np.all(np.isfinite(sdot)) and np.all(np.isfinite(sddot))):
+        raise RetimeError(index, f"{LIBRARY} found no rest-to-rest time law ({solver.problem_data.return_code})")
+    sdot = np.maximum(np.asarray(sdot, dtype=float), 0.0)  # toppra's path speeds at the grid points
+    sdot[0] = sdot[-1] = 0.0
+    # u of each interval from x = sdot^2 linear in s: consistent with dt below even after clipping.
+    ds = np.diff(tau)
+    sddot = (sdot[1:] ** 2 - sdot[:-1] ** 2) / (2.0 * ds)
+    mean = sdot[1:] + sdot[:-1]
+    if np.any(mean <= 0):
+        k = int(np.argmax(mean <= 0))
+        raise RetimeError(index, f"{LIBRARY} gives the path speed 0 inside the segment (grid interval {k})")
+    dt = 2.0 * ds / mean
+    t = np.concatenate([[0.0], np.cumsum(dt)])
+    return SegmentLaw(tau=tau, joints=joints, rate=rate, curvature=curvature, sdot=sdot, sddot=sddot, time=t)
+
+
+def midpoint_ratios(
+    rollout: RolloutBackend, phi0: np.ndarray, segment: Segment, law: SegmentLaw, velocity_limits: np.ndarray, acceleration_limits: np.ndarray
+) -> tuple[float, float]:
+    """Largest velocity and acceleration ratios to the limits at the midpoints of the grid intervals.
+
+    TOPP-RA enforces the limits at the grid points only; at ``s_m`` (the
+    interval's midpoint) ``x = (x_k + x_{k+1}) / 2`` and ``u = u_k`` exactly,
+    with the curve, ``f`` and ``Df f`` evaluated there.
+    """
+    mid = 0.5 * (law.tau[1:] + law.tau[:-1])
+    joints, rate = rollout.curve_samples(phi0, segment.primitive, np.concatenate([mid, law.tau[-1:]]))
+    joints, rate = joints[:-1], rate[:-1]
+    curvature = curvature_along(rollout, joints, rate, segment.primitive)
+    x = 0.5 * (law.sdot[1:] ** 2 + law.sdot[:-1] ** 2)
+    velocity = rate * np.sqrt(x)[:, None]
+    acceleration = curvature * x[:, None] + rate * law.sddot[:, None]
+    return limit_ratio(velocity, velocity_limits) or 0.0, limit_ratio(acceleration, acceleration_limits) or 0.0
+
+
+def retime_segments(
+    rollout: RolloutBackend,
+    segments: Sequence[Segment],
+    velocity_limits: np.ndarray,
+    acceleration_limits: np.ndarray,
+    start: np.ndarray | None = None,
+    sample_spacing: float | None = None,
+) -> Retimed:
+    """Time ``segments`` (durations = path-parameter spans) rest to rest under the limits.
+
+    Args:
+        rollout: The rollout backend of the arm (from the plan's start).
+        segments: The plan's segments, ``duration`` = span of ``tau`` (the unit-rate duration).
+        velocity_limits: (n,) [rad/s], finite and > 0.
+        acceleration_limits: (n,) [rad/s^2], finite and > 0.
+        start: Joints to start from (default: the rollout's start).
+        sample_spacing: Largest joint motion between samples [rad] (default ``options.sample_spacing``).
+
+    Returns:
+        The timed trajectory; ``stats`` holds ``library``, ``unit_duration`` (sum of
+        the spans) and ``duration`` [s], ``samples``, ``velocity_limit_ratio`` and
+        ``acceleration_limit_ratio`` (largest ``|value| / limit`` at the samples, both
+        sides of each sample for the acceleration), the same ``*_between_samples``
+        at the interval midpoints, and ``solve_time`` [s].
+    """
+    spacing = rollout.options.sample_spacing if sample_spacing is None else sample_spacing
+    v_lim = np.asarray(velocity_limits, dtype=float)
+    a_lim = np.asarray(acceleration_limits, dtype=float)
+    n = rollout.arm.n
+    phi = (rollout.start if start is None else np.asarray(start, dtype=float)).copy()
+    times, joints, velocities, accelerations, owner = [0.0], [phi.copy()], [np.zeros(n)], [np.zeros(n)], [0]
+    durations, taus = np.zeros(len(segments)), np.zeros(len(segments))
+    v_ratio = a_ratio = v_between = a_between = 0.0
+    t0, solve = 0.0, 0.0
+    for k, seg in enumerate(segments):
+        taus[k] = seg.duration
+        if seg.duration == 0.0:
+            continue
+        if seg.primitive == 0:  # a stay: at rest for its duration
+            t_seg, q_seg, v_seg, a_seg = np.array([0.0, seg.duration]), np.array([phi, phi]), np.zeros((2, n)), np.zeros((2, n))
+        else:
+            tic = _time.perf_counter()
+            law = segment_law(rollout, phi, seg, v_lim, a_lim, spacing, k)
+            solve += _time.perf_counter() - tic
+            t_seg, q_seg, v_seg, a_seg = law.time, law.joints, law.velocities, law.accelerations()
+            v_ratio = max(v_ratio, limit_ratio(v_seg, v_lim) or 0.0)
+            a_ratio = max(a_ratio, *(limit_ratio(law.accelerations(side), a_lim) or 0.0 for side in ("after", "before")))
+            vb, ab = midpoint_ratios(rollout, phi, seg, law, v_lim, a_lim)
+            v_between, a_between = max(v_between, vb), max(a_between, ab)
+        # at rest on both sides of the boundary: the previous segment's last sample is this one's first
+        owner[-1] = k
+        times.extend((t0 + t_seg[1:]).tolist())
+        joints.extend(q_seg[1:])
+        velocities.extend(v_seg[1:])
+        accelerations[-1] = a_seg[0]
+        accelerations.extend(a_seg[1:])
+        owner.extend([k] * (len(t_seg) - 1))
+        durations[k] = times[-1] - t0
+        t0 = times[-1]
+        phi = q_seg[-1].copy()
+    if len(times) == 1:  # no motion: start = end
+        times.append(0.0)
+        joints.append(phi.copy())
+        velocities.append(np.zeros(n))
+        accelerations.append(np.zeros(n))
+        owner.append(0)
+    joint_array = np.array(joints)
+    ee = np.empty((len(times), 3))
+    base = np.empty((len(times), 3))
+    for i, p in enumerate(joint_array):
+        ee[i], base[i] = rollout.ee_and_base_in_world(p)
+    quat = np.zeros((len(times), 4))
+    quat[:, 3] = 1.0
+    margin = float(np.min(rollout.arm.limit_margin(joint_array)))
+    trajectory = Trajectory(
+        time=np.array(times),
+        joints=joint_array,
+        joint_velocities=np.array(velocities),
+        base_position=base,
+        base_orientation_xyzw=quat,
+        end_effector=ee,
+        segment=np.array(owner, dtype=int),
+        violation=max(0.0, -margin),
+        margin=margin,
+        joint_accelerations=np.array(accelerations),
+    )
+    stats = {
+        "library": LIBRARY,
+        "unit_duration": math.fsum(taus),
+        "duration": float(times[-1]),
+        "samples": len(times),
+        "velocity_limit_ratio": v_ratio,
+        "acceleration_limit_ratio": a_ratio,
+        "velocity_limit_ratio_between_samples": v_between,
+        "acceleration_limit_ratio_between_samples": a_between,
+        "solve_time": solve,
+    }
+    return Retimed(trajectory=trajectory, durations=durations, taus=taus, stats=stats)
+
+
+def timed_plan_fields(
+    segments: Sequence[Segment], retimed: Retimed, velocity_limits: np.ndarray, acceleration_limits: np.ndarray
+) -> tuple[list[Segment], dict]:
+    """The segments with their timed durations, and the :func:`hdc_pin.planfile.build_plan` keywords of a timed plan."""
+    timed = [Segment(seg.primitive, float(d)) for seg, d in zip(segments, retimed.durations)]
+    limits = {
+        "velocity_limits": np.asarray(velocity_limits, dtype=float).tolist(),
+        "acceleration_limits": np.asarray(acceleration_limits, dtype=float).tolist(),
+    }
+    return timed, {"segment_taus": retimed.taus.tolist(), "rate_limits": limits}
+
+
+def plan_segment_taus(plan: Plan) -> list[Segment]:
+    """A plan's segments with their path-parameter spans as durations (``segments[].tau``, else ``duration``).
+
+    Raises:
+        PlanFileError: A ``tau`` that is not a finite number >= 0.
+    """
+    out = []
+    for k, (seg, row) in enumerate(zip(plan.segments, plan.data["segments"])):
+        tau = row.get("tau", seg.duration)
+        if isinstance(tau, bool) or not isinstance(tau, (int, float)) or not (math.isfinite(tau) and tau >= 0):
+            raise PlanFileError(plan.path, f"segments[{k}].tau must be a finite number >= 0, got {tau!r}")
+        out.append(Segment(seg.primitive, float(tau)))
+    return out
+
+
+def retime_plan(plan: Plan | str | Path, out: str | Path, max_acceleration: float | Sequence[float] | None = None) -> tuple[dict, dict]:
+    """Write the plan at ``out`` timed under the joint rate limits (``hdc-pin retime``).
+
+    The geometry is the input plan's (its segments' curves from its start,
+    rolled out again with its own ``rollout`` options); velocity limits are
+    the plan URDF's, acceleration limits ``max_acceleration`` [rad/s^2] (one,
+    or one per planned joint), else the plan's ``robot.acceleration_limits``,
+    else :data:`~hdc_pin.rate_limits.DEFAULT_MAX_ACCELERATION`. The ``result``
+    block keeps the input's entries, its measured figures re-measured on the
+    new samples (with the independent replay).
+
+    Returns:
+        The document written and the replay report.
+
+    Raises:
+        PlanFileError, ModelError, ScenarioError, OutputError: Bad input (nothing written).
+    """
+    from .figures import rollout_options_of_plan
+    from .plan_output import plan_file_inputs, result_figures
+    from .planfile import build_plan, load_plan, parse_plan, write_plan
+    from .primitives import enumerate_primitives
+    from .rate_limits import acceleration_limits, recorded_acceleration_limits, require_velocity_limits
+    from .rollout import make_rollout
+    from .verify import arm_of_plan, replay_plan
+
+    plan = plan if isinstance(plan, Plan) else load_plan(plan)
+    out = check_output_file(out, plan_file_inputs(plan))
+    options = rollout_options_of_plan(plan).replace(time_scaling="limits")
+    arm = arm_of_plan(plan)
+    v_lim = require_velocity_limits(arm, str(plan.urdf_path))
+    if max_acceleration is None:
+        recorded = recorded_acceleration_limits(plan)
+        max_acceleration = None if recorded is None else tuple(recorded.tolist())
+    a_lim = acceleration_limits(max_acceleration, arm.joint_names, "--max-acceleration")
+    rollout = make_rollout(arm, plan.start, options)
+    segments = plan_segment_taus(plan)
+    retimed = retime_segments(rollout, segments, v_lim, a_lim)
+    timed, fields = timed_plan_fields(segments, retimed, v_lim, a_lim)
+    doc = build_plan(
+        plan_path=out,
+        urdf_path=plan.urdf_path,
+        end_effector=plan.end_effector,
+        joints=plan.joints,
+        controlled_axes=plan.controlled_axes,
+        locked_joints=plan.locked_joints,
+        joint_limits=np.column_stack([arm.lower, arm.upper]),
+        disabled_collision_pairs=plan.disabled_collision_pairs,
+        start=plan.start,
+        goal=plan.goal,
+        tolerance=plan.tolerance,
+        segments=timed,
+        primitive_joints={p.number: p.names for p in enumerate_primitives(arm)},
+        trajectory=retimed.trajectory,
+        rollout=options.to_dict(),
+        result={},
+        **fields,
+    )
+    doc["timing"] = {**retimed.stats, "source": str(plan.path)}
+    report = replay_plan(parse_plan(doc, out)).report
+    previous = plan.result if isinstance(plan.result, dict) else {}
+    doc["result"] = {**previous, **result_figures(retimed.trajectory, plan.goal, plan.tolerance, report)}
+    try:
+        write_plan(out, doc)
+    except OSError as e:
+        raise OutputError(out, f"cannot write the plan file ({e.strerror or e})") from e
+    return doc, report
