@@ -91,6 +91,19 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("plan", type=Path)
     p.add_argument("--out-dir", required=True, type=Path)
 
+    p = sub.add_parser("retime", help="time a plan rest to rest, time-optimally under joint velocity and acceleration limits")
+    p.add_argument("plan", type=Path)
+    p.add_argument("--out", required=True, type=Path, help="timed plan file to write (JSON)")
+    p.add_argument(
+        "--max-acceleration",
+        help="A or A1,...,An: joint acceleration limits [rad/s^2] (default: the plan's robot.acceleration_limits, else 1.0)",
+    )
+
+    p = sub.add_parser("export", help="export a timed plan: CSV, ROS 2 JointTrajectory YAML (+ base track), or JSON")
+    p.add_argument("plan", type=Path)
+    p.add_argument("--format", required=True, help="csv, ros2 or json")
+    p.add_argument("--out", required=True, type=Path, help="file to write (ros2: also <stem>.base.yaml next to it)")
+
     p = sub.add_parser("bench", help="benchmarks")
     bench = p.add_subparsers(dest="bench", required=True, parser_class=_ArgumentParser)
     b = bench.add_parser("rollout", help="cost of a rate evaluation and of one evaluate, against the bare centroidal map")
@@ -301,6 +314,40 @@ def _cmd_verify(args: argparse.Namespace) -> int:
     return 1 if failed else 0
 
 
+def _parse_accelerations(text: str) -> float | tuple[float, ...]:
+    """``--max-acceleration A`` or ``A1,...,An`` [rad/s^2] (checked: finite, > 0)."""
+    from .rate_limits import check_max_acceleration
+
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise ScenarioError("--max-acceleration", f"expected A or A1,...,An in rad/s^2, got {text!r}") from None
+    return check_max_acceleration("--max-acceleration", values[0] if len(values) == 1 else list(values))
+
+
+def _cmd_retime(args: argparse.Namespace) -> int:
+    from .retime import retime_plan
+
+    accelerations = _parse_accelerations(args.max_acceleration) if args.max_acceleration is not None else None
+    doc, report = retime_plan(args.plan, args.out, accelerations)
+    timing = doc["timing"]
+    print(
+        f"wrote {args.out}: {timing['duration']:.4g} s (unit rate: {timing['unit_duration']:.4g} s), "
+        f"largest velocity {report['joint_velocity_limit_ratio']:.4g} and acceleration "
+        f"{_figure(report['joint_acceleration_limit_ratio'])} of their limits, attitude deviation (replay) "
+        f"{_figure(report['attitude_deviation_max'])} rad"
+    )
+    return 0
+
+
+def _cmd_export(args: argparse.Namespace) -> int:
+    from .export import export_plan
+
+    for path in export_plan(args.plan, args.format, args.out):
+        print(f"wrote {path}")
+    return 0
+
+
 def _parse_distances(text: str) -> tuple[float, ...]:
     try:
         values = tuple(float(v) for v in text.split(","))
@@ -363,6 +410,8 @@ _COMMANDS = {
     "primitives": _cmd_primitives,
     "verify": _cmd_verify,
     "bench": _cmd_bench,
+    "retime": _cmd_retime,
+    "export": _cmd_export,
 }
 
 

@@ -17,6 +17,9 @@
    labelled with the signed primitive number.
 4. ``fig4_attitude.png``: the base attitude deviation ``|log3 R(t)|`` [rad]
    measured by :func:`hdc_pin.verify.replay_plan`, log scale.
+5. ``fig5_rates.png``, for a plan timed under limits only (it has
+   accelerations: ``hdc-pin retime``): joint velocities [rad/s] and
+   accelerations [rad/s^2] against time with their limits (dashed, ``+-``).
 
 Every PNG is written atomically (temporary file in the same folder, then
 ``os.replace``).
@@ -62,6 +65,8 @@ MAX_MARKED_SWITCHES = 120
 PLANAR_TOLERANCE = 1e-6
 
 FIGURE_NAMES = ("fig1_primitives.png", "fig2_path.png", "fig3_joints.png", "fig4_attitude.png")
+#: The figure a plan timed under limits gets as well.
+TIMED_FIGURE_NAME = "fig5_rates.png"
 
 #: Primitive colours: tab10, then the light tab20 shades (cycled beyond 20).
 _PALETTE = (
@@ -554,8 +559,39 @@ def figure_attitude(plan: Plan, path: Path, dpi: int) -> Path:
     return _save(fig, path, dpi)
 
 
+def figure_rates(plan: Plan, arm: FloatingArm, path: Path, dpi: int) -> Path:
+    """Joint velocities and accelerations of a timed plan with their limits (dashed)."""
+    from .rate_limits import recorded_acceleration_limits, urdf_velocity_limits
+
+    fig = _new_figure(11.0, 7.5)
+    ax_v, ax_a = fig.subplots(2, 1, sharex=True)
+    spans = segment_spans(plan)
+    draw_segment_bands(ax_v, spans, labels=True)
+    draw_segment_bands(ax_a, spans, labels=False)
+    t = plan.time
+    limits = (urdf_velocity_limits(arm), recorded_acceleration_limits(plan))
+    values = (plan.joint_velocities, plan.joint_accelerations)
+    for ax, value, limit in zip((ax_v, ax_a), values, limits):
+        for k, name in enumerate(plan.joints):
+            (line,) = ax.plot(t, value[:, k], linewidth=1.5, label=name, zorder=3, drawstyle="steps-post" if ax is ax_a else "default")
+            if limit is not None and math.isfinite(limit[k]):
+                for sign in (1, -1):
+                    ax.axhline(sign * limit[k], color=line.get_color(), linestyle="--", linewidth=1.0, zorder=2)
+        ax.grid(True, alpha=0.3)
+        ax.set_xlim(t[0], t[-1] if t[-1] > t[0] else t[0] + 1.0)
+    ax_v.set_ylabel("joint velocity [rad/s]")
+    ax_a.set_ylabel("joint acceleration [rad/s^2]")
+    ax_a.set_xlabel("time [s]")
+    ax_v.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=9, title="joint (dashed: +-limit)", title_fontsize=9)
+    timing = plan.data.get("timing", {}) if isinstance(plan.data.get("timing"), dict) else {}
+    unit = f" (unit rate: {timing['unit_duration']:.3g} s)" if isinstance(timing.get("unit_duration"), (int, float)) else ""
+    fig.suptitle(f"Joint velocities and accelerations against their limits: {t[-1] - t[0]:.3g} s{unit}, rest at every switch",
+                 fontsize=12)
+    return _save(fig, path, dpi)
+
+
 def write_figures(plan: Plan | str | os.PathLike[str], out_dir: str | os.PathLike[str], *, dpi: int = 150) -> list[Path]:
-    """Write the four PNG figures of a plan (see the module docstring).
+    """Write the PNG figures of a plan (four; five for a plan timed under limits; see the module docstring).
 
     Args:
         plan: A loaded plan or the path of a plan file.
@@ -563,7 +599,7 @@ def write_figures(plan: Plan | str | os.PathLike[str], out_dir: str | os.PathLik
         dpi: Resolution; at the default 150 every figure is at least 1500 px wide.
 
     Returns:
-        The paths written, in the order of :data:`FIGURE_NAMES`.
+        The paths written, in the order of :data:`FIGURE_NAMES`, then :data:`TIMED_FIGURE_NAME`.
 
     Raises:
         PlanFileError: Missing, corrupt or foreign plan file, or its URDF is gone.
@@ -581,7 +617,9 @@ def write_figures(plan: Plan | str | os.PathLike[str], out_dir: str | os.PathLik
     if out.exists() and not out.is_dir():
         raise OutputError(out, "is not a folder")
     inputs = plan_file_inputs(plan)
-    paths = [check_output_file(out / name, inputs) for name in FIGURE_NAMES]  # before any figure is drawn
+    timed = plan.joint_accelerations is not None
+    names = FIGURE_NAMES + ((TIMED_FIGURE_NAME,) if timed else ())
+    paths = [check_output_file(out / name, inputs) for name in names]  # before any figure is drawn
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as e:
@@ -591,4 +629,4 @@ def write_figures(plan: Plan | str | os.PathLike[str], out_dir: str | os.PathLik
         figure_path(plan, arm, paths[1], dpi),
         figure_joints(plan, paths[2], dpi),
         figure_attitude(plan, paths[3], dpi),
-    ]
+    ] + ([figure_rates(plan, arm, paths[4], dpi)] if timed else [])
