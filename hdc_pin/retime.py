@@ -71,6 +71,12 @@ from .rollout import RolloutBackend, Segment, Trajectory
 LIBRARY = "toppra"
 #: Fewest grid intervals of a moving segment (a rest-to-rest law needs a few).
 MIN_GRID_INTERVALS = 8
+#: Largest number of grid refinements of one segment (:func:`segment_law`).
+MAX_REFINEMENTS = 12
+#: TOPP-RA is given the limits scaled by ``1 - SOLVER_MARGIN``: its solution sits on them (to about
+#: 1e-8) at the grid points, and between them where the curve bends fast it may exceed them by
+#: O(ds^2); the margin leaves room for that, and the grid is refined where the true limit is exceeded.
+SOLVER_MARGIN = 1e-5
 #: Step of the central difference ``Df f`` along the curve [rad of tau].
 DERIVATIVE_STEP = 1e-5
 
@@ -188,41 +194,17 @@ class _CurvePath:
         return out[0] if ss.ndim == 0 else out
 
 
-def segment_law(
-    rollout: RolloutBackend,
-    phi0: np.ndarray,
-    segment: Segment,
-    velocity_limits: np.ndarray,
-    acceleration_limits: np.ndarray,
-    spacing: float,
-    index: int = 0,
-) -> SegmentLaw:
-    """The time-optimal rest-to-rest law of one moving segment (see the module docstring).
-
-    Raises:
-        RetimeError: toppra returned no parametrization.
-        SingularPrimitive: The primitive becomes singular along the segment.
-    """
+def _solve_law(rollout: RolloutBackend, phi0: np.ndarray, segment: Segment, tau: np.ndarray, v: np.ndarray, a: np.ndarray, index: int) -> SegmentLaw:
+    """The TOPP-RA law on the grid ``tau`` (``v``, ``a``: the limits of the actuated joints)."""
     import toppra
     import toppra.algorithm
     import toppra.constraint
 
     toppra.setup_logging("WARNING")
-    T = segment.duration
     active = list(rollout.primitive(segment.primitive).joints)
-    probe = rollout.joint_rate(phi0, segment.primitive)
-    count = _grid_intervals(max(1e-12, float(np.max(np.abs(probe)))), T, spacing)
-    tau = np.linspace(0.0, T, count + 1)
     joints, rate = rollout.curve_samples(phi0, segment.primitive, tau)
-    peak = float(np.max(np.abs(rate)))
-    if _grid_intervals(peak, T, spacing) > count:  # the rate grows along the curve (paper mode): finer grid
-        tau = np.linspace(0.0, T, _grid_intervals(peak, T, spacing) + 1)
-        joints, rate = rollout.curve_samples(phi0, segment.primitive, tau)
-    tau[-1] = T
     curvature = curvature_along(rollout, joints, rate, segment.primitive)
     path = _CurvePath(rollout, phi0, segment.primitive, tau, joints, rate, curvature, active)
-    v = velocity_limits[active]
-    a = acceleration_limits[active]
     constraints = [
         toppra.constraint.JointVelocityConstraint(np.column_stack([-v, v])),
         toppra.constraint.JointAccelerationConstraint(
@@ -235,35 +217,79 @@ def segment_law(
         raise RetimeError(index, f"{LIBRARY} found no rest-to-rest time law ({solver.problem_data.return_code})")
     sdot = np.maximum(np.asarray(sdot, dtype=float), 0.0)  # toppra's path speeds at the grid points
     sdot[0] = sdot[-1] = 0.0
-    # u of each interval from x = sdot^2 linear in s: consistent with dt below even after clipping.
+    # u of each interval from x = sdot^2 linear in s: consistent with dt below
     ds = np.diff(tau)
     sddot = (sdot[1:] ** 2 - sdot[:-1] ** 2) / (2.0 * ds)
     mean = sdot[1:] + sdot[:-1]
     if np.any(mean <= 0):
         k = int(np.argmax(mean <= 0))
         raise RetimeError(index, f"{LIBRARY} gives the path speed 0 inside the segment (grid interval {k})")
-    dt = 2.0 * ds / mean
-    t = np.concatenate([[0.0], np.cumsum(dt)])
+    t = np.concatenate([[0.0], np.cumsum(2.0 * ds / mean)])
     return SegmentLaw(tau=tau, joints=joints, rate=rate, curvature=curvature, sdot=sdot, sddot=sddot, time=t)
 
 
 def midpoint_ratios(
     rollout: RolloutBackend, phi0: np.ndarray, segment: Segment, law: SegmentLaw, velocity_limits: np.ndarray, acceleration_limits: np.ndarray
-) -> tuple[float, float]:
-    """Largest velocity and acceleration ratios to the limits at the midpoints of the grid intervals.
+) -> tuple[np.ndarray, np.ndarray]:
+    """Velocity and acceleration ratios to the limits (largest over joints) at the midpoint of each grid interval.
 
     TOPP-RA enforces the limits at the grid points only; at ``s_m`` (the
     interval's midpoint) ``x = (x_k + x_{k+1}) / 2`` and ``u = u_k`` exactly,
     with the curve, ``f`` and ``Df f`` evaluated there.
+
+    Returns:
+        (K,) and (K,): ``max_i |qdot_i| / v_i`` and ``max_i |qddot_i| / a_i`` per interval.
     """
     mid = 0.5 * (law.tau[1:] + law.tau[:-1])
     joints, rate = rollout.curve_samples(phi0, segment.primitive, np.concatenate([mid, law.tau[-1:]]))
     joints, rate = joints[:-1], rate[:-1]
     curvature = curvature_along(rollout, joints, rate, segment.primitive)
     x = 0.5 * (law.sdot[1:] ** 2 + law.sdot[:-1] ** 2)
-    velocity = rate * np.sqrt(x)[:, None]
-    acceleration = curvature * x[:, None] + rate * law.sddot[:, None]
-    return limit_ratio(velocity, velocity_limits) or 0.0, limit_ratio(acceleration, acceleration_limits) or 0.0
+    velocity = np.abs(rate * np.sqrt(x)[:, None]) / velocity_limits
+    acceleration = np.abs(curvature * x[:, None] + rate * law.sddot[:, None]) / acceleration_limits
+    return velocity.max(axis=1), acceleration.max(axis=1)
+
+
+def segment_law(
+    rollout: RolloutBackend,
+    phi0: np.ndarray,
+    segment: Segment,
+    velocity_limits: np.ndarray,
+    acceleration_limits: np.ndarray,
+    spacing: float,
+    index: int = 0,
+) -> tuple[SegmentLaw, tuple[float, float]]:
+    """The time-optimal rest-to-rest law of one moving segment (see the module docstring).
+
+    The grid starts uniform (no joint moves more than ``spacing`` between grid
+    points). TOPP-RA gets the limits scaled by ``1 - SOLVER_MARGIN``, and the
+    grid is refined where the limits do not hold between grid points: every
+    interval whose midpoint exceeds a limit is split there and the law solved
+    again, at most :data:`MAX_REFINEMENTS` times (the excess falls as the
+    square of the interval).
+
+    Returns:
+        The law, and the largest velocity and acceleration ratios to the limits at
+        the midpoints of its grid intervals.
+
+    Raises:
+        RetimeError: toppra returned no parametrization.
+        SingularPrimitive: The primitive becomes singular along the segment.
+    """
+    T = segment.duration
+    active = list(rollout.primitive(segment.primitive).joints)
+    v, a = (1.0 - SOLVER_MARGIN) * velocity_limits[active], (1.0 - SOLVER_MARGIN) * acceleration_limits[active]
+    _, rate = rollout.curve_samples(phi0, segment.primitive, np.linspace(0.0, T, _grid_intervals(1.0, T, spacing) + 1))
+    tau = np.linspace(0.0, T, _grid_intervals(max(1e-12, float(np.max(np.abs(rate)))), T, spacing) + 1)
+    tau[-1] = T
+    for refinement in range(MAX_REFINEMENTS + 1):
+        law = _solve_law(rollout, phi0, segment, tau, v, a, index)
+        v_mid, a_mid = midpoint_ratios(rollout, phi0, segment, law, velocity_limits, acceleration_limits)
+        split = (v_mid > 1.0) | (a_mid > 1.0)
+        if not split.any() or refinement == MAX_REFINEMENTS:
+            break
+        tau = np.sort(np.concatenate([tau, 0.5 * (tau[1:] + tau[:-1])[split]]))
+    return law, (float(v_mid.max()), float(a_mid.max()))
 
 
 def retime_segments(
@@ -308,12 +334,11 @@ def retime_segments(
             t_seg, q_seg, v_seg, a_seg = np.array([0.0, seg.duration]), np.array([phi, phi]), np.zeros((2, n)), np.zeros((2, n))
         else:
             tic = _time.perf_counter()
-            law = segment_law(rollout, phi, seg, v_lim, a_lim, spacing, k)
+            law, (vb, ab) = segment_law(rollout, phi, seg, v_lim, a_lim, spacing, k)
             solve += _time.perf_counter() - tic
             t_seg, q_seg, v_seg, a_seg = law.time, law.joints, law.velocities, law.accelerations()
             v_ratio = max(v_ratio, limit_ratio(v_seg, v_lim) or 0.0)
             a_ratio = max(a_ratio, *(limit_ratio(law.accelerations(side), a_lim) or 0.0 for side in ("after", "before")))
-            vb, ab = midpoint_ratios(rollout, phi, seg, law, v_lim, a_lim)
             v_between, a_between = max(v_between, vb), max(a_between, ab)
         # at rest on both sides of the boundary: the previous segment's last sample is this one's first
         owner[-1] = k

@@ -94,7 +94,7 @@ def measure(name: str, a_max: float, folder: Path) -> dict:
             row["ruckig"][0] += seg.duration
             continue
         tic = time.perf_counter()
-        law = segment_law(rollout, phi, seg, v_lim, a_lim, spacing)
+        law, _ = segment_law(rollout, phi, seg, v_lim, a_lim, spacing)
         solve = time.perf_counter() - tic
         ratios = (limit_ratio(law.velocities, v_lim), max(limit_ratio(law.accelerations(s), a_lim) for s in ("after", "before")))
         for key, (duration, seconds, vr, ar) in (

@@ -30,7 +30,7 @@ from test_hardening import _exit_2
 #: The URDF entry of the paper scenario, as scenario_variant leaves it (absolute).
 PLANAR_URDF_ENTRY = f'"{ROOT / "models"}/planar3_satellite.urdf"'
 #: A limit that some joint reaches within this fraction is active (TOPP-RA's optimum is bang-bang).
-ACTIVE = 1e-6
+ACTIVE = 2e-5  # TOPP-RA plans to SOLVER_MARGIN = 1e-5 inside the limits
 
 
 @pytest.fixture(scope="module")
@@ -52,7 +52,8 @@ def test_curvature_is_the_derivative_of_the_rate_along_the_curve(planar_rollout)
 
 def test_segment_law_holds_the_limits_and_is_time_optimal(planar_rollout):
     v_lim, a_lim = np.array([0.8, 0.6, 0.7]), np.array([1.5, 0.5, 1.0])
-    law = segment_law(planar_rollout, planar_rollout.start, Segment(2, 1.5), v_lim, a_lim, 0.01)
+    law, between = segment_law(planar_rollout, planar_rollout.start, Segment(2, 1.5), v_lim, a_lim, 0.01)
+    assert max(between) <= 1.0  # refined until the midpoints hold the limits too
     assert law.sdot[0] == 0.0 and law.sdot[-1] == 0.0 and np.all(law.sdot[1:-1] > 0)
     assert np.all(np.diff(law.time) > 0)
     v_ratio = np.abs(law.velocities) / v_lim
@@ -123,7 +124,7 @@ def test_verify_fails_when_a_limit_is_exceeded(tmp_path, planar_plan):
     tampered = tmp_path / "tampered.json"
     tampered.write_text(json.dumps(doc))
     report = replay_plan(load_plan(tampered)).report
-    assert report["joint_acceleration_limit_ratio"] == pytest.approx(2.0, rel=1e-6) and not report["rate_limits_held"]
+    assert report["joint_acceleration_limit_ratio"] == pytest.approx(2.0, rel=2e-5) and not report["rate_limits_held"]
     assert main(["verify", str(tampered)]) == 1
     # a URDF velocity limit below the unit rate: the unit-rate plan fails, its timed plan passes
     urdf = tmp_path / "slow.urdf"
@@ -135,7 +136,7 @@ def test_verify_fails_when_a_limit_is_exceeded(tmp_path, planar_plan):
     timed = tmp_path / "slow_timed.json"
     assert main(["retime", str(unit), "--out", str(timed)]) == 0
     report = replay_plan(load_plan(timed)).report
-    assert report["joint_velocity_limit_ratio"] == pytest.approx(1.0, abs=1e-6) and report["rate_limits_held"]
+    assert report["joint_velocity_limit_ratio"] == pytest.approx(1.0, abs=2e-5) and report["rate_limits_held"]
 
 
 def test_time_scaling_limits_in_the_scenario(tmp_path):
