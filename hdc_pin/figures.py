@@ -509,13 +509,19 @@ def draw_segment_bands(ax: Axes, spans: Sequence[tuple[float, float, int]], *, l
                     va="bottom", fontsize=9, fontweight="bold", color=primitive_color(p))
 
 
+def _banded_panels(plan: Plan) -> tuple[Figure, Axes, Axes, list[tuple[float, float, int]]]:
+    """A figure with two time panels (shared x), the segments drawn as bands, labelled above the top one."""
+    fig = _new_figure(11.0, 7.5)
+    top, bottom = fig.subplots(2, 1, sharex=True)
+    spans = segment_spans(plan)
+    draw_segment_bands(top, spans, labels=True)
+    draw_segment_bands(bottom, spans, labels=False)
+    return fig, top, bottom, spans
+
+
 def figure_joints(plan: Plan, path: Path, dpi: int) -> Path:
     """Fig. 3: joint angles [deg] and rates [deg/s] with the primitive switches."""
-    fig = _new_figure(11.0, 7.5)
-    ax_q, ax_v = fig.subplots(2, 1, sharex=True)
-    spans = segment_spans(plan)
-    draw_segment_bands(ax_q, spans, labels=True)
-    draw_segment_bands(ax_v, spans, labels=False)
+    fig, ax_q, ax_v, spans = _banded_panels(plan)
     t = plan.time
     for k, name in enumerate(plan.joints):
         ax_q.plot(t, np.degrees(plan.joints_path[:, k]), linewidth=1.8, label=name, zorder=3)
@@ -563,11 +569,7 @@ def figure_rates(plan: Plan, arm: FloatingArm, path: Path, dpi: int) -> Path:
     """Joint velocities and accelerations of a timed plan with their limits (dashed)."""
     from .rate_limits import recorded_acceleration_limits, urdf_velocity_limits
 
-    fig = _new_figure(11.0, 7.5)
-    ax_v, ax_a = fig.subplots(2, 1, sharex=True)
-    spans = segment_spans(plan)
-    draw_segment_bands(ax_v, spans, labels=True)
-    draw_segment_bands(ax_a, spans, labels=False)
+    fig, ax_v, ax_a, _ = _banded_panels(plan)
     t = plan.time
     limits = (urdf_velocity_limits(arm), recorded_acceleration_limits(plan))
     values = (plan.joint_velocities, plan.joint_accelerations)

@@ -66,6 +66,7 @@ from .files import check_output_file
 from .planfile import Plan
 from .rate_limits import limit_ratio
 from .rollout import RolloutBackend, Segment, Trajectory
+from .rollout.base import trajectory_from_samples
 
 #: Name of the time-law library, recorded in a retimed plan.
 LIBRARY = "toppra"
@@ -357,26 +358,7 @@ def retime_segments(
         velocities.append(np.zeros(n))
         accelerations.append(np.zeros(n))
         owner.append(0)
-    joint_array = np.array(joints)
-    ee = np.empty((len(times), 3))
-    base = np.empty((len(times), 3))
-    for i, p in enumerate(joint_array):
-        ee[i], base[i] = rollout.ee_and_base_in_world(p)
-    quat = np.zeros((len(times), 4))
-    quat[:, 3] = 1.0
-    margin = float(np.min(rollout.arm.limit_margin(joint_array)))
-    trajectory = Trajectory(
-        time=np.array(times),
-        joints=joint_array,
-        joint_velocities=np.array(velocities),
-        base_position=base,
-        base_orientation_xyzw=quat,
-        end_effector=ee,
-        segment=np.array(owner, dtype=int),
-        violation=max(0.0, -margin),
-        margin=margin,
-        joint_accelerations=np.array(accelerations),
-    )
+    trajectory = trajectory_from_samples(rollout, times, joints, velocities, owner, accelerations)
     stats = {
         "library": LIBRARY,
         "unit_duration": math.fsum(taus),

@@ -123,6 +123,37 @@ class CurveScan:
     stop: str
 
 
+def trajectory_from_samples(
+    rollout: RolloutBackend,
+    time: Sequence[float],
+    joints: Sequence[np.ndarray],
+    velocities: Sequence[np.ndarray],
+    segment: Sequence[int],
+    accelerations: Sequence[np.ndarray] | None = None,
+) -> Trajectory:
+    """A :class:`Trajectory` from its samples: end effector and base placed through the fixed CoM, attitude held."""
+    joint_array = np.array(joints)
+    ee = np.empty((len(time), 3))
+    base = np.empty((len(time), 3))
+    for i, p in enumerate(joint_array):
+        ee[i], base[i] = rollout.ee_and_base_in_world(p)
+    quat = np.zeros((len(time), 4))
+    quat[:, 3] = 1.0
+    margin = float(np.min(rollout.arm.limit_margin(joint_array)))
+    return Trajectory(
+        time=np.array(time),
+        joints=joint_array,
+        joint_velocities=np.array(velocities),
+        base_position=base,
+        base_orientation_xyzw=quat,
+        end_effector=ee,
+        segment=np.array(segment, dtype=int),
+        violation=max(0.0, -margin),
+        margin=margin,
+        joint_accelerations=None if accelerations is None else np.array(accelerations),
+    )
+
+
 def smooth_profile(u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Quintic rest-to-rest ``sigma(u)`` and ``sigma'(u)`` for ``u`` in [0, 1]."""
     u = np.asarray(u, dtype=float)

@@ -33,7 +33,7 @@ from ..exceptions import ScenarioError, SingularPrimitive
 from ..model import FloatingArm, ee_and_com_in_base
 from ..options import RolloutOptions
 from ..primitives import Primitive, RateFunction, enumerate_primitives, make_rate_function, rate_bound
-from .base import SMOOTH_PEAK_RATE, CurveScan, RolloutEnd, Segment, Trajectory, smooth_profile
+from .base import SMOOTH_PEAK_RATE, CurveScan, RolloutEnd, Segment, Trajectory, smooth_profile, trajectory_from_samples
 
 
 @dataclass(eq=False)
@@ -332,25 +332,7 @@ class PathIntegrator:
             joints.append(phi.copy())
             rates.append(np.zeros(n))
             owner.append(0)
-        joint_array = np.array(joints)
-        ee = np.empty((len(times), 3))
-        base = np.empty((len(times), 3))
-        for i, p in enumerate(joint_array):
-            ee[i], base[i] = self.ee_and_base_in_world(p)
-        quat = np.zeros((len(times), 4))
-        quat[:, 3] = 1.0
-        margin = float(np.min(self.arm.limit_margin(joint_array)))
-        return Trajectory(
-            time=np.array(times),
-            joints=joint_array,
-            joint_velocities=np.array(rates),
-            base_position=base,
-            base_orientation_xyzw=quat,
-            end_effector=ee,
-            segment=np.array(owner, dtype=int),
-            violation=max(0.0, -margin),
-            margin=margin,
-        )
+        return trajectory_from_samples(self, times, joints, rates, owner)
 
     def _dense_segment(self, seg: Segment, phi: np.ndarray, spacing: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Samples (time, joints, joint velocities) of one moving segment, from its start.
