@@ -76,6 +76,12 @@ def _build_parser() -> argparse.ArgumentParser:
         type=float,
         help="exit 1 if two checked collision bodies come closer than this [m] (at most the 0.05 m resolution)",
     )
+    p.add_argument(
+        "--check-rate-limits",
+        action="store_true",
+        help="exit 1 if a joint velocity exceeds the URDF's limit, also for a plan not timed under limits "
+        "(a timed plan is always checked)",
+    )
 
     p = sub.add_parser("replay", help="meshcat replay: live in the browser, or a self-contained HTML file")
     p.add_argument("plan", type=Path)
@@ -309,7 +315,7 @@ def _cmd_verify(args: argparse.Namespace) -> int:
         or exceeds(report["attitude_deviation_max"], args.max_attitude_deviation)
         or exceeds(report["end_effector_error_to_goal"], args.max_position_error)
         or (args.min_clearance is not None and closest is not None and not closest >= args.min_clearance)
-        or not report["rate_limits_held"]
+        or (not report["rate_limits_held"] and (report["rate_limits_claimed"] or args.check_rate_limits))
     )
     return 1 if failed else 0
 

@@ -161,9 +161,11 @@ def rate_limit_report(plan: Plan, arm: FloatingArm) -> dict:
         ``joint_acceleration_limits`` (n,) or None, the largest ratios
         ``joint_velocity_limit_ratio`` / ``joint_acceleration_limit_ratio``
         (None without limits), ``joint_velocity_jumps`` (zero-time velocity
-        changes: an unbounded acceleration), ``rate_limit_tolerance`` and
+        changes: an unbounded acceleration), ``rate_limit_tolerance``,
         ``rate_limits_held``: every ratio within ``1 + RATE_LIMIT_TOLERANCE`` and,
-        with acceleration limits, no velocity jump.
+        with acceleration limits, no velocity jump; and ``rate_limits_claimed``:
+        the plan is timed under limits (it records ``robot.acceleration_limits``),
+        so ``verify`` fails it when they are not held.
     """
     v_lim = urdf_velocity_limits(arm)
     a_lim = recorded_acceleration_limits(plan)
@@ -183,4 +185,5 @@ def rate_limit_report(plan: Plan, arm: FloatingArm) -> dict:
         "joint_velocity_jumps": jumps,
         "rate_limit_tolerance": RATE_LIMIT_TOLERANCE,
         "rate_limits_held": held,
+        "rate_limits_claimed": a_lim is not None,
     }

@@ -45,9 +45,11 @@ Samples, and what is checked
 A retimed trajectory has one sample per grid point; the recorded
 acceleration of a sample is the one of the interval that starts there
 (the last sample of a segment: the interval that ends there), since
-``sddot`` is piecewise constant. Checked at every sample with both
+``sddot`` is piecewise constant. TOPP-RA gets the limits scaled by
+``1 - SOLVER_MARGIN``; the law is checked at every sample with both
 neighbouring intervals' ``u`` (what TOPP-RA enforces), and at the midpoint
-of every interval (where TOPP-RA enforces nothing; reported as
+of every interval (where TOPP-RA enforces nothing): an interval whose
+midpoint exceeds a limit is split and the law solved again (reported as
 ``*_between_samples``). A stay (primitive 0) keeps its duration at rest.
 """
 
@@ -197,11 +199,13 @@ class _CurvePath:
 
 def _solve_law(rollout: RolloutBackend, phi0: np.ndarray, segment: Segment, tau: np.ndarray, v: np.ndarray, a: np.ndarray, index: int) -> SegmentLaw:
     """The TOPP-RA law on the grid ``tau`` (``v``, ``a``: the limits of the actuated joints)."""
+    import logging
+
     import toppra
     import toppra.algorithm
     import toppra.constraint
 
-    toppra.setup_logging("WARNING")
+    logging.getLogger("toppra").setLevel(logging.ERROR)  # its failures become a RetimeError, one line
     active = list(rollout.primitive(segment.primitive).joints)
     joints, rate = rollout.curve_samples(phi0, segment.primitive, tau)
     curvature = curvature_along(rollout, joints, rate, segment.primitive)

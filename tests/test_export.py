@@ -52,7 +52,8 @@ def test_retimed_scenario_plan_verifies_within_limits(timed_plan):
     assert report["attitude_deviation_max"] <= 1e-8
     assert report["record_mismatches"] == [] and report["non_finite"] == []
     assert report["goal_reached"]
-    assert report["rate_limits_held"] and report["joint_velocity_jumps"] == 0
+    assert report["rate_limits_held"] and report["rate_limits_claimed"] and report["joint_velocity_jumps"] == 0
+    assert main(["verify", str(timed), "--max-attitude-deviation", "1e-8"]) == 0
     assert np.all(np.diff(plan.time) > 0)
     arm = arm_of_plan(plan)
     v_lim, a_lim = urdf_velocity_limits(arm), recorded_acceleration_limits(plan)

@@ -50,6 +50,23 @@ def test_curvature_is_the_derivative_of_the_rate_along_the_curve(planar_rollout)
     assert np.max(np.abs(curvature[inner] - numeric[inner])) < 1e-4 * scale
 
 
+def test_curve_path_answers_off_the_grid_from_the_rollout(planar_rollout):
+    """toppra's path object: at grid points from the stored curve, elsewhere from the rollout itself."""
+    from hdc_pin.retime import _CurvePath
+
+    tau = np.linspace(0.0, 1.0, 11)
+    joints, rate = planar_rollout.curve_samples(planar_rollout.start, 2, tau)
+    curvature = curvature_along(planar_rollout, joints, rate, 2)
+    path = _CurvePath(planar_rollout, planar_rollout.start, 2, tau, joints, rate, curvature, [0, 2])
+    assert path.dof == 2 and np.array_equal(path.path_interval, [0.0, 1.0])
+    assert np.array_equal(path(tau, 1), rate[:, [0, 2]]) and np.array_equal(path(0.5, 0), joints[5, [0, 2]])
+    off = np.array([0.73, 0.05])
+    j_off, r_off = planar_rollout.curve_samples(planar_rollout.start, 2, np.array([0.0, 0.05, 0.73]))
+    assert np.allclose(path(off, 0), j_off[[2, 1]][:, [0, 2]], atol=1e-12, rtol=0)
+    assert np.allclose(path(off, 1), r_off[[2, 1]][:, [0, 2]], atol=1e-12, rtol=0)
+    assert np.allclose(path(off, 2), curvature_along(planar_rollout, j_off, r_off, 2)[[2, 1]][:, [0, 2]], atol=1e-9, rtol=0)
+
+
 def test_segment_law_holds_the_limits_and_is_time_optimal(planar_rollout):
     v_lim, a_lim = np.array([0.8, 0.6, 0.7]), np.array([1.5, 0.5, 1.0])
     law, between = segment_law(planar_rollout, planar_rollout.start, Segment(2, 1.5), v_lim, a_lim, 0.01)
@@ -131,12 +148,15 @@ def test_verify_fails_when_a_limit_is_exceeded(tmp_path, planar_plan):
     urdf.write_text((ROOT / "models" / "planar3_satellite.urdf").read_text().replace('velocity="10"', 'velocity="0.3"'))
     scenario = scenario_variant(tmp_path, PAPER_SCENARIO, **{PLANAR_URDF_ENTRY: f'"{urdf}"'})
     unit = simulate_plan(scenario, PLANAR_SEGMENTS, tmp_path / "unit.json")
-    assert replay_plan(load_plan(unit)).report["joint_velocity_limit_ratio"] > 1
-    assert main(["verify", str(unit)]) == 1
+    report = replay_plan(load_plan(unit)).report
+    assert report["joint_velocity_limit_ratio"] > 1 and not report["rate_limits_held"] and not report["rate_limits_claimed"]
+    assert main(["verify", str(unit)]) == 0  # the paper's durations claim no limits
+    assert main(["verify", str(unit), "--check-rate-limits"]) == 1
     timed = tmp_path / "slow_timed.json"
     assert main(["retime", str(unit), "--out", str(timed)]) == 0
     report = replay_plan(load_plan(timed)).report
     assert report["joint_velocity_limit_ratio"] == pytest.approx(1.0, abs=2e-5) and report["rate_limits_held"]
+    assert main(["verify", str(timed), "--check-rate-limits"]) == 0
 
 
 def test_time_scaling_limits_in_the_scenario(tmp_path):
