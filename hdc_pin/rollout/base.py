@@ -94,6 +94,8 @@ class Trajectory:
         segment: (N,) index of the segment each sample belongs to.
         violation: Largest joint-limit excess over the samples [rad].
         margin: Smallest distance to a joint limit over the samples [rad].
+        joint_accelerations: (N, n) [rad/s^2], or None: only a trajectory timed
+            under limits (:mod:`hdc_pin.retime`) has them.
     """
 
     time: np.ndarray
@@ -105,6 +107,7 @@ class Trajectory:
     segment: np.ndarray
     violation: float
     margin: float
+    joint_accelerations: np.ndarray | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -122,6 +125,37 @@ class CurveScan:
     joints: np.ndarray
     ee_world: np.ndarray
     stop: str
+
+
+def trajectory_from_samples(
+    rollout: RolloutBackend,
+    time: Sequence[float],
+    joints: Sequence[np.ndarray],
+    velocities: Sequence[np.ndarray],
+    segment: Sequence[int],
+    accelerations: Sequence[np.ndarray] | None = None,
+) -> Trajectory:
+    """A :class:`Trajectory` from its samples: end effector and base placed through the fixed CoM, attitude held."""
+    joint_array = np.array(joints)
+    ee = np.empty((len(time), 3))
+    base = np.empty((len(time), 3))
+    for i, p in enumerate(joint_array):
+        ee[i], base[i] = rollout.ee_and_base_in_world(p)
+    quat = np.zeros((len(time), 4))
+    quat[:, 3] = 1.0
+    margin = float(np.min(rollout.arm.limit_margin(joint_array)))
+    return Trajectory(
+        time=np.array(time),
+        joints=joint_array,
+        joint_velocities=np.array(velocities),
+        base_position=base,
+        base_orientation_xyzw=quat,
+        end_effector=ee,
+        segment=np.array(segment, dtype=int),
+        violation=max(0.0, -margin),
+        margin=margin,
+        joint_accelerations=None if accelerations is None else np.array(accelerations),
+    )
 
 
 def smooth_profile(u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -176,6 +210,17 @@ class RolloutBackend(Protocol):
         self, segments: Sequence[Segment], sample_spacing: float | None = None, start: np.ndarray | None = None
     ) -> tuple[np.ndarray, np.ndarray]:
         """Time (N,) [s] and joints (N, n) [rad] of the samples :meth:`trajectory` would give."""
+        ...
+
+    def curve_samples(self, phi: np.ndarray, signed_primitive: int, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Joints (K, n) [rad] and rates ``d phi / d tau`` (K, n) at the non-decreasing parameter
+        values ``tau`` (K,) along one primitive's curve from ``phi`` (the planning rollout's
+        curve: the sample at ``tau[-1]`` is its end point). Any time law ``tau(t)`` evaluated
+        here stays on the curve, hence reactionless (:mod:`hdc_pin.retime`).
+
+        Raises:
+            SingularPrimitive: The primitive becomes singular before ``tau[-1]``.
+        """
         ...
 
     def joint_rate(self, phi: np.ndarray, signed_primitive: int) -> np.ndarray:

@@ -33,7 +33,7 @@ from ..exceptions import ScenarioError, SingularPrimitive
 from ..model import FloatingArm, ee_and_com_in_base
 from ..options import RolloutOptions
 from ..primitives import Primitive, RateFunction, enumerate_primitives, make_rate_function, rate_bound
-from .base import FIDELITIES, SMOOTH_PEAK_RATE, CurveScan, RolloutEnd, Segment, Trajectory, smooth_profile
+from .base import FIDELITIES, SMOOTH_PEAK_RATE, CurveScan, RolloutEnd, Segment, Trajectory, smooth_profile, trajectory_from_samples
 
 
 @dataclass(eq=False)
@@ -334,25 +334,7 @@ class PathIntegrator:
         Raises:
             SingularPrimitive: A primitive becomes singular along the path.
         """
-        times, joint_array, rates, owner = self._samples(segments, sample_spacing, start)
-        ee = np.empty((len(times), 3))
-        base = np.empty((len(times), 3))
-        for i, p in enumerate(joint_array):
-            ee[i], base[i] = self.ee_and_base_in_world(p)
-        quat = np.zeros((len(times), 4))
-        quat[:, 3] = 1.0
-        margin = float(np.min(self.arm.limit_margin(joint_array)))
-        return Trajectory(
-            time=times,
-            joints=joint_array,
-            joint_velocities=rates,
-            base_position=base,
-            base_orientation_xyzw=quat,
-            end_effector=ee,
-            segment=owner,
-            violation=max(0.0, -margin),
-            margin=margin,
-        )
+        return trajectory_from_samples(self, *self._samples(segments, sample_spacing, start))
 
     def joint_path(
         self, segments: Sequence[Segment], sample_spacing: float | None = None, start: np.ndarray | None = None
@@ -409,7 +391,6 @@ class PathIntegrator:
         sample is the planning end point.
         """
         opts = self.options
-        joints = list(self.primitive(seg.primitive).joints)
         smooth = opts.time_scaling == "smooth"
         peak = SMOOTH_PEAK_RATE if smooth else 1.0
         T = seg.duration
@@ -422,29 +403,54 @@ class PathIntegrator:
         else:
             tau, dsigma = T * u, np.ones_like(u)
         tau[-1] = T
+        out_phi, rates = self.curve_samples(phi, seg.primitive, tau)
+        return T * u, out_phi, rates * dsigma[:, None]
+
+    def curve_samples(self, phi: np.ndarray, signed_primitive: int, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Joints and rates at parameter values ``tau`` along one primitive's curve from ``phi``.
+
+        The curve is integrated with the planning steps up to ``tau[-1]`` (the
+        nodes of :meth:`end_state`, bit for bit), and each sample is one more
+        RK4 step from the node before it, so the last sample is the planning
+        end point of a segment of length ``tau[-1]``. At the ``fast`` fidelity
+        the samples are interpolated between the nodes (:func:`hermite_samples`).
+
+        Args:
+            phi: (n,) joints at ``tau = 0`` [rad].
+            signed_primitive: The signed primitive (not 0).
+            tau: (K,) non-decreasing parameter values in ``[0, tau[-1]]`` [rad or s].
+
+        Returns:
+            ``(K, n)`` joints [rad] and ``(K, n)`` rates ``d phi / d tau`` (locked joints 0).
+
+        Raises:
+            SingularPrimitive: The primitive becomes singular before ``tau[-1]``.
+        """
+        opts = self.options
+        joints = list(self.primitive(signed_primitive).joints)
+        phi = np.asarray(phi, dtype=float)
+        tau = np.asarray(tau, dtype=float)
         self.arm.configuration(phi, out=self.q_work)
         y0 = [phi[j] for j in joints]
-        rate = self.rate_function(seg.primitive)
+        rate = self.rate_function(signed_primitive)
         k0 = rate(y0, y0, 0.0)
         nodes = [(0.0, y0, k0)]
-        self._advance(seg.primitive, y0, None, T, opts.step / self._speed, nodes=nodes)
+        self._advance(signed_primitive, y0, None, float(tau[-1]), opts.step / self._speed, nodes=nodes)
         node_times = [t for t, _, _ in nodes]
-        out_phi = np.repeat(phi[None, :], count + 1, axis=0)
-        out_v = np.zeros((count + 1, self.arm.n))
-        if self.fidelity == "fast":
-            y, v = hermite_samples(nodes, tau)
-            out_phi[:, joints], out_v[:, joints] = y, v * dsigma[:, None]
-            return T * u, out_phi, out_v
+        out_phi = np.repeat(phi[None, :], tau.size, axis=0)
+        out_v = np.zeros((tau.size, self.arm.n))
+        if self.fidelity == "fast":  # interpolated between the nodes: no rate evaluation
+            out_phi[:, joints], out_v[:, joints] = hermite_samples(nodes, tau)
+            return out_phi, out_v
         for i, target in enumerate(tau):
             k = min(bisect.bisect_right(node_times, float(target)) - 1, len(nodes) - 1)
             t_node, y, k1 = nodes[k]
             gap = float(target) - t_node
             if gap > 0.0:
-                y, k1, _ = self._advance(seg.primitive, y, k1, gap, gap)
+                y, k1, _ = self._advance(signed_primitive, y, k1, gap, gap)
             out_phi[i, joints] = y
-            out_v[i, joints] = np.multiply(k1, dsigma[i])
-        return T * u, out_phi, out_v
-
+            out_v[i, joints] = k1
+        return out_phi, out_v
 
 
 def hermite_samples(nodes: Sequence[tuple], t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
