@@ -25,6 +25,7 @@ Two queries, both on coal's geometry (meshes as OBBRSS bounding-volume trees):
 
 from __future__ import annotations
 
+import itertools
 import math
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
@@ -36,6 +37,10 @@ import pinocchio as pin
 
 from .exceptions import ModelError
 from .model import FloatingArm
+
+
+#: A path check looks at every this-many-th dense sample first (:meth:`CollisionChecker.first_colliding_sample`).
+COARSE_STRIDE = 5
 
 
 @dataclass(frozen=True)
@@ -137,6 +142,23 @@ class CollisionChecker:
             return False
         self._set_margin(max(margin, 0.0))
         return bool(pin.computeCollisions(self.arm.model, self._model_data, self.geometry, self.data, q, True))
+
+    def first_colliding_sample(self, joints: np.ndarray, margin: float = 0.0) -> int | None:
+        """Index of a sample of a path ``joints`` (N, n planned joints) where some checked pair is
+        closer than ``margin`` [m], or None if every sample is clear.
+
+        Every :data:`COARSE_STRIDE`-th sample is checked first (most colliding paths show
+        there, at a fraction of the cost), then the others; each sample once.
+        """
+        q = self.arm.q_reference.copy()
+        count = len(joints)
+        coarse = range(0, count, COARSE_STRIDE)
+        rest = (k for k in range(count) if k % COARSE_STRIDE)
+        for k in itertools.chain(coarse, rest):
+            self.arm.configuration(joints[k], out=q)
+            if self.collides(q, margin):
+                return k
+        return None
 
     def clearance(self, q: np.ndarray, body_joint: int | None = None, below: float = math.inf) -> Clearance | None:
         """Smallest distance over the checked pairs at ``q``, among those closer than ``below``.

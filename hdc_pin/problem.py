@@ -36,8 +36,6 @@ from .rollout.fidelity import fast_options
 from .scenario import load_task
 from .task import PlanningTask
 
-#: Joint motion between the samples of the collision check's coarse pass [rad].
-COARSE_SAMPLE_SPACING = 0.05
 #: Largest joint motion one segment may make [rad]: ``planner.max_duration`` times the
 #: rollout's joint speed. It bounds the nodes of one curve scan (``arc / planner.step``).
 MAX_SEGMENT_ARC = 100.0
@@ -371,13 +369,13 @@ class Problem:
     def first_collision(
         self, primitives: Sequence[int], durations: Sequence[float], fidelity: str = "fine"
     ) -> tuple[float, Clearance] | None:
-        """The first dense sample of ``(P, T)`` where two checked bodies are too close, or None.
+        """A dense sample of ``(P, T)`` where two checked bodies are too close, or None.
 
         Checks every sample of :meth:`trajectory` (at most ``sample_spacing``
         of joint motion apart) with :meth:`CollisionChecker.collides` at the
-        task's ``collision_margin``, after a coarse pass (samples
-        :data:`COARSE_SAMPLE_SPACING` apart: most colliding paths show there, at
-        a fifth of the cost; only the dense pass decides that a path is clear).
+        task's ``collision_margin``, every fifth sample first
+        (:meth:`CollisionChecker.first_colliding_sample`: most colliding paths
+        show there, at a fifth of the cost).
         Returns ``(time [s], closest pair)`` there; None when the path is clear,
         or when the model has no collision pairs or ``avoid_collisions`` is false.
         ``fidelity``: the rollout that samples the path (:meth:`rollout_for`).
@@ -385,16 +383,12 @@ class Problem:
         if not self.avoids_collisions:
             return None
         segments = self.to_segments(primitives, durations)
-        q = self.arm.q_reference.copy()
         margin = self.task.collision.collision_margin
-        rollout = self.rollout_for(fidelity)
-        for spacing in (COARSE_SAMPLE_SPACING, None):
-            times, joints = rollout.joint_path(segments, sample_spacing=spacing)
-            for k in range(times.size):
-                self.arm.configuration(joints[k], out=q)
-                if self.collision.collides(q, margin):
-                    return float(times[k]), self.collision.clearance(q, below=margin)
-        return None
+        times, joints = self.rollout_for(fidelity).joint_path(segments)
+        k = self.collision.first_colliding_sample(joints, margin)
+        if k is None:
+            return None
+        return float(times[k]), self.collision.clearance(self.arm.configuration(joints[k]), below=margin)
 
     def collides(self, joints: np.ndarray) -> bool:
         """True if joint values ``joints`` (n,) bring two checked bodies closer than the margin."""

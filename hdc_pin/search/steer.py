@@ -213,22 +213,20 @@ class Steering:
         primitive ``i`` meets a singular configuration at the dense steps, which
         the planning steps can pass over.
         """
-        q = self.arm.q_reference.copy()
         margin = self.problem.task.collision.collision_margin + COLLISION_SAFETY
         checker = self.problem.collision if self.problem.avoids_collisions else None
-        if checker is not None:
-            self.ctx.ledger.note("collision_checks")
         try:
-            for spacing in (0.05, None) if checker is not None else (None,):
-                _, joints = self.problem.integrator.joint_path(segments, sample_spacing=spacing, start=start)
-                for k in range(len(joints) if checker is not None else 0):
-                    self.arm.configuration(joints[k], out=q)
-                    if checker.collides(q, margin):
-                        hit = checker.clearance(q, below=margin)
-                        return "collision " + ("-".join(hit.pair) if hit is not None else "unknown pair")
+            _, joints = self.problem.integrator.joint_path(segments, start=start)
         except SingularPrimitive as e:
             return f"singular {e.primitive}"
-        return None
+        if checker is None:
+            return None
+        self.ctx.ledger.note("collision_checks")
+        k = checker.first_colliding_sample(joints, margin)
+        if k is None:
+            return None
+        hit = checker.clearance(self.arm.configuration(joints[k]), below=margin)
+        return "collision " + ("-".join(hit.pair) if hit is not None else "unknown pair")
 
     # -- moves ------------------------------------------------------------------------
 
