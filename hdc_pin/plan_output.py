@@ -123,6 +123,31 @@ def check_plan_outputs(problem: Problem, out: str | Path) -> Path:
     return urdf
 
 
+def add_result_block(problem: Problem, doc: dict, out: str | Path, trajectory: Trajectory, result: dict | None = None) -> dict:
+    """Replay the plan document ``doc`` (its URDF must exist) and fill its ``result`` block.
+
+    The block gets the status (goal within tolerance, no joint-limit
+    violation, from the dense samples), the end-effector error [m], the
+    joint-limit violation and margin [rad], the replayed attitude deviation
+    [rad] and the end effector [m], then the entries of ``result``.
+
+    Returns:
+        The replay report (:func:`hdc_pin.verify.replay_plan`).
+    """
+    report = replay_plan(parse_plan(doc, out)).report
+    error = float(np.linalg.norm(trajectory.end_effector[-1] - problem.goal))
+    doc["result"] = {
+        "status": "reached" if error <= problem.tolerance and trajectory.violation == 0.0 else "not_reached",
+        "position_error": error,
+        "joint_limit_violation": trajectory.violation,
+        "joint_limit_margin": trajectory.margin,
+        "attitude_deviation_max": report["attitude_deviation_max"],
+        "end_effector": trajectory.end_effector[-1].tolist(),
+        **(result or {}),
+    }
+    return report
+
+
 def write_problem_plan(
     problem: Problem, out: str | Path, primitives: Sequence[int], durations: Sequence[float], result: dict | None = None
 ) -> tuple[dict, dict]:
@@ -152,17 +177,7 @@ def write_problem_plan(
                 write_atomically(urdf, problem.arm.urdf_text)
             except OSError as e:
                 raise OutputError(urdf, f"cannot write the composed URDF ({e.strerror or e})") from e
-        report = replay_plan(parse_plan(doc, out)).report
-        error = float(np.linalg.norm(trajectory.end_effector[-1] - problem.goal))
-        doc["result"] = {
-            "status": "reached" if error <= problem.tolerance and trajectory.violation == 0.0 else "not_reached",
-            "position_error": error,
-            "joint_limit_violation": trajectory.violation,
-            "joint_limit_margin": trajectory.margin,
-            "attitude_deviation_max": report["attitude_deviation_max"],
-            "end_effector": trajectory.end_effector[-1].tolist(),
-            **(result or {}),
-        }
+        report = add_result_block(problem, doc, out, trajectory, result)
         try:
             write_plan(out, doc)
         except OSError as e:

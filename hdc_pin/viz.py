@@ -456,16 +456,16 @@ def static_html(
     plan = _as_plan(plan)
     vis, window = recording_visualizer()
     info = build_scene(vis, plan, frame_rate=frame_rate, max_frames=max_frames, speed=speed)
+    return _recorded_html(window, f"hdc-pin replay: {plan.path.name}", _legend_html(plan, info))
+
+
+def _recorded_html(window: RecordingWindow, title: str, legend: str) -> str:
+    """The self-contained HTML page that plays the commands ``window`` recorded (``legend``: HTML)."""
     viewer_js = (VIEWER_DIST / "main.min.js").read_text(encoding="utf-8")
     if "</script" in viewer_js.lower():  # would end the inline <script> early
         viewer_js = re.sub(r"</(script)", r"<\\/\1", viewer_js, flags=re.IGNORECASE)
     commands = ",\n".join(f'"{base64.b64encode(c).decode("ascii")}"' for c in window.commands)
-    return _HTML.format(
-        title=html.escape(f"hdc-pin replay: {plan.path.name}"),
-        legend=_legend_html(plan, info),
-        viewer_js=viewer_js,
-        commands=commands,
-    )
+    return _HTML.format(title=html.escape(title), legend=legend, viewer_js=viewer_js, commands=commands)
 
 
 def write_replay_html(plan: Plan | str | os.PathLike[str], out: str | os.PathLike[str], **options) -> Path:
@@ -489,6 +489,44 @@ def write_replay_html(plan: Plan | str | os.PathLike[str], out: str | os.PathLik
         write_atomically(out, text)
     except OSError as e:
         raise OutputError(out, f"cannot write the HTML replay ({e.strerror or e})") from e
+    return out
+
+
+# -- reachability map ------------------------------------------------------------------
+
+
+def add_point_cloud(vis: meshcat.Visualizer, points: np.ndarray, colours: np.ndarray, size: float, name: str = "reach_map") -> None:
+    """Put points (k, 3) [m, world frame] with RGB colours (k, 3) in [0, 1] under the scene's root node."""
+    geometry = mg.PointsGeometry(np.asarray(points, dtype=np.float32).T, np.asarray(colours, dtype=np.float32).T)
+    vis[_ROOT][name].set_object(mg.Points(geometry, mg.PointsMaterial(size=size)))  # meshcat sends vertexColors
+
+
+def reach_map_html(start_plan: Plan | str | os.PathLike[str], points: np.ndarray, colours: np.ndarray, legend: str) -> str:
+    """The offline HTML page of a reachability map: the arm at its start (``start_plan``) and the goals as a point cloud.
+
+    Args:
+        start_plan: The map's plan of the arm at its start (``DIR/start.json``).
+        points: (k, 3) goal positions [m].
+        colours: (k, 3) RGB colours in [0, 1], one per goal.
+        legend: The legend, HTML.
+    """
+    plan = _as_plan(start_plan)
+    vis, window = recording_visualizer()
+    info = build_scene(vis, plan, play=False)
+    spread = float(np.ptp(np.asarray(points), axis=0).max()) if len(points) > 1 else info.radius
+    add_point_cloud(vis, points, colours, size=max(0.01, 0.03 * max(spread, 0.1)))
+    return _recorded_html(window, f"hdc-pin reachability map: {plan.path.parent.name}", legend)
+
+
+def write_reach_map_html(start_plan: Plan | str | os.PathLike[str], out: str | os.PathLike[str], points, colours, legend: str) -> Path:
+    """Write :func:`reach_map_html` atomically to ``out`` and return its path."""
+    plan = _as_plan(start_plan)
+    out = check_output_file(out, plan_file_inputs(plan))
+    text = reach_map_html(plan, points, colours, legend)
+    try:
+        write_atomically(out, text)
+    except OSError as e:
+        raise OutputError(out, f"cannot write the map's HTML view ({e.strerror or e})") from e
     return out
 
 
