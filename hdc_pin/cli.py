@@ -91,8 +91,13 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("plan", type=Path)
     p.add_argument("--out-dir", required=True, type=Path)
 
+    from .reach_command import add_bench_reach_parser, add_reach_parser
+
+    add_reach_parser(sub)
+
     p = sub.add_parser("bench", help="benchmarks")
     bench = p.add_subparsers(dest="bench", required=True, parser_class=_ArgumentParser)
+    add_bench_reach_parser(bench)
     b = bench.add_parser("rollout", help="cost of a rate evaluation and of one evaluate, against the bare centroidal map")
     b.add_argument("--json", action="store_true")
     b.add_argument("--repeat", type=int, default=5, help="timing repeats; the best is kept")
@@ -313,6 +318,10 @@ def _parse_distances(text: str) -> tuple[float, ...]:
 def _cmd_bench(args: argparse.Namespace) -> int:
     from . import bench
 
+    if args.bench == "reach":
+        from .reach_command import run_bench_reach
+
+        return run_bench_reach(args)
     if args.bench == "rollout":
         _positive("--repeat", args.repeat, 1)
         rows = bench.bench_rollout(repeat=args.repeat)
@@ -354,6 +363,12 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_reach(args: argparse.Namespace) -> int:
+    from .reach_command import run_reach
+
+    return run_reach(args)
+
+
 _COMMANDS = {
     "plan": _cmd_plan,
     "replay": _cmd_replay,
@@ -362,6 +377,7 @@ _COMMANDS = {
     "primitives": _cmd_primitives,
     "verify": _cmd_verify,
     "bench": _cmd_bench,
+    "reach": _cmd_reach,
 }
 
 

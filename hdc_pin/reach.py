@@ -74,12 +74,14 @@ class ReachTable:
         start: (3,) the end effector at the start, world frame [m].
         planar: The arm moves in a plane z = const.
         folder: The map folder, or None.
+        resumed: Goals that were finished in the folder before this run.
     """
 
     rows: tuple[dict, ...]
     start: tuple[float, float, float]
     planar: bool
     folder: Path | None = None
+    resumed: int = 0
 
     columns = COLUMNS
 
@@ -117,6 +119,18 @@ def _start_plan(problem, folder: Path, urdf: Path) -> dict:
     return document
 
 
+def make_jobs(problem, goal_set: GoalSet, folder: Path, urdf: Path, skip: Sequence[int] = ()) -> list[GoalJob]:
+    """The jobs of a map's goals (all but the indices in ``skip``); plans named in ``folder``, pointing at ``urdf``."""
+    start = problem.integrator.ee_start_world
+    base_seed = problem.task.planner.seed
+    skip = set(skip)
+    return [
+        GoalJob(i, tuple(p), goal_seed(base_seed, p), math.dist(p, start), plan_name(i), str(folder), str(urdf))
+        for i, p in enumerate(goal_set.points.tolist())
+        if i not in skip
+    ]
+
+
 def reach(
     task: PlanningTask,
     goals: GoalSet | Sequence[Sequence[float]] | np.ndarray,
@@ -124,7 +138,7 @@ def reach(
     *,
     out: str | Path | None = None,
     workers: int | None = None,
-    progress: Callable[[dict, int, int], None] | None = None,
+    progress: Callable[[dict | None, int, int, int], None] | None = None,
     pictures: bool = True,
 ) -> ReachTable:
     """Plan every goal of ``goals`` and return the table.
@@ -136,7 +150,8 @@ def reach(
         client: A ``distributed.Client``: plan on its cluster. None: local worker processes.
         out: The map folder (created; resumed when it holds this map). None: nothing is written.
         workers: Local worker processes (default: one per core); ignored with ``client``.
-        progress: Called as ``progress(row, done, total)`` after each finished goal.
+        progress: Called as ``progress(row, done, total, reached)`` after each finished goal
+            (and once before the first, with ``row = None``: the goals finished before this run).
         pictures: With ``out``, draw ``map.png`` and ``map.html`` once every goal is finished.
 
     Returns:
@@ -146,16 +161,31 @@ def reach(
         HdcPinError: A task the model does not fit, bad goals, an ``out`` that
             cannot hold this map (:class:`~hdc_pin.reach_store.MapMismatch`: it holds another).
     """
-    from .plan_output import plan_urdf_path
     from .problem import Problem
+
+    goal_set = as_goal_set(goals)
+    return map_goals(Problem(task), goal_set, client, out=out, workers=workers, progress=progress, pictures=pictures)
+
+
+def map_goals(
+    problem,
+    goal_set: GoalSet,
+    client=None,
+    *,
+    out: str | Path | None = None,
+    workers: int | None = None,
+    progress: Callable[[dict | None, int, int, int], None] | None = None,
+    pictures: bool = True,
+) -> ReachTable:
+    """:func:`reach` for a problem already built (the command line builds it to make the goal set)."""
+    from .plan_output import plan_urdf_path
     from .reach_exec import DaskRunner, LocalRunner
     from .reach_goals import is_planar_arm
 
-    goal_set = as_goal_set(goals)
-    problem = Problem(task)
+    task = problem.task
     start = tuple(float(v) for v in problem.integrator.ee_start_world)
     planar = is_planar_arm(problem)
-    folder = None
+    store = None
     scratch = None
     if out is not None:
         manifest = {
@@ -169,7 +199,6 @@ def reach(
         store = MapFolder(out, manifest)
         folder = store.folder.resolve()
     else:  # the plans are still built and replayed (the same table); a composed URDF needs a file for that
-        store = None
         scratch = tempfile.TemporaryDirectory(prefix="hdc-pin-reach-")
         folder = Path(scratch.name)
     try:
@@ -182,29 +211,29 @@ def reach(
         elif composed:
             (folder / COMPOSED_URDF).write_text(problem.arm.urdf_text, encoding="utf-8")
         rows = store.finished() if store is not None else {}
-        base_seed = task.planner.seed
-        jobs = [
-            GoalJob(i, tuple(float(v) for v in p), goal_seed(base_seed, p), math.dist(p, start), plan_name(i), str(folder), str(urdf))
-            for i, p in enumerate(goal_set.points.tolist())
-            if i not in rows
-        ]
+        jobs = make_jobs(problem, goal_set, folder, urdf, skip=list(rows))
         runner = DaskRunner(task, client) if client is not None else LocalRunner(task, workers)
-        total = len(goal_set)
+        total, resumed = len(goal_set), len(rows)
+        reached = sum(bool(r["reached"]) for r in rows.values())
+        if progress is not None:
+            progress(None, len(rows), total, reached)
         last_table = time.monotonic()
         try:
             if jobs:
                 for outcome in runner.run(jobs):
                     row = store.record(outcome) if store is not None else {**outcome.row, "worker_time": outcome.worker_time}
+                    previous = rows.get(row["index"])  # a goal is planned once; a second answer replaces the first
+                    reached += bool(row["reached"]) - bool(previous is not None and previous["reached"])
                     rows[row["index"]] = row
                     if progress is not None:
-                        progress(row, len(rows), total)
+                        progress(row, len(rows), total, reached)
                     if store is not None and time.monotonic() - last_table >= TABLE_INTERVAL:
                         store.write_table(rows.values())
                         last_table = time.monotonic()
         finally:
             if store is not None:
                 store.write_table(rows.values())
-        table = ReachTable(tuple(rows[i] for i in sorted(rows)), start, planar, None if store is None else store.folder)
+        table = ReachTable(tuple(rows[i] for i in sorted(rows)), start, planar, None if store is None else store.folder, resumed)
         if store is not None and pictures and len(rows) == total:
             from .reach_figures import write_map_pictures
 

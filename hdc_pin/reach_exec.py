@@ -183,7 +183,7 @@ class DaskRunner:
         ]
         by_key = {f.key: job for f, job in zip(futures, jobs)}
         try:
-            for future in as_completed(futures):
+            for future in as_completed(futures, loop=self.client.loop):
                 job = by_key[future.key]
                 if future.status == "finished":
                     outcome = future.result()
