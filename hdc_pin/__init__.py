@@ -39,6 +39,8 @@ _LAZY = {
     "enumerate_primitives": "primitives",
     "Evaluation": "problem",
     "Problem": "problem",
+    "ReachTable": "reach_map",
+    "reach": "reach_map",
     "Bus": "robot",
     "RobotSpec": "robot",
     "load_robot": "robot",
@@ -88,6 +90,7 @@ __all__ = [
     "PlannerOptions",
     "PlanningTask",
     "Primitive",
+    "ReachTable",
     "Problem",
     "RobotSpec",
     "RolloutOptions",
@@ -107,5 +110,6 @@ __all__ = [
     "make_rollout",
     "plan",
     "plan_task",
+    "reach",
     "replay_plan",
 ]

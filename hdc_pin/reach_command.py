@@ -77,7 +77,7 @@ def _goal_set(problem, args: argparse.Namespace):
 
 
 class TerminalProgress:
-    """A tqdm bar on the terminal (done/total, reached share, ETA), for ``progress`` of :func:`hdc_pin.reach.reach`."""
+    """A tqdm bar on the terminal (done/total, reached share, ETA), for ``progress`` of :func:`hdc_pin.reach_map.reach`."""
 
     def __init__(self, stream=None) -> None:
         self.stream = stream or sys.stdout
@@ -112,7 +112,7 @@ def run_reach(args: argparse.Namespace) -> int:
     """``hdc-pin reach``: exit 0 once every goal is finished (reached or not), 2 on bad input, 130 on Ctrl-C."""
     from .cli import _positive
     from .problem import Problem
-    from .reach import map_goals
+    from .reach_map import map_goals
     from .reach_store import TABLE
     from .scenario import load_task
 
@@ -131,6 +131,7 @@ def run_reach(args: argparse.Namespace) -> int:
     problem = Problem(task)
     goal_set = _goal_set(problem, args)
     client = _client(args)
+    where = f"Dask scheduler {client.scheduler.address}" if client is not None else "local processes"
     bar = TerminalProgress() if sys.stdout.isatty() else None
     try:
         table = map_goals(problem, goal_set, client, out=args.out, workers=args.workers, progress=bar, pictures=not args.no_pictures)
@@ -141,7 +142,6 @@ def run_reach(args: argparse.Namespace) -> int:
             client.close()
     reached = sum(bool(r["reached"]) for r in table.rows)
     failed = sum(r["stop"] == "failed" for r in table.rows)
-    where = f"Dask scheduler {client.scheduler.address}" if client is not None else "local processes"
     print(
         f"{len(table)} goals ({table.resumed} done before this run), {reached} reached ({100 * reached / max(len(table), 1):.0f} %), "
         f"{failed} failed, on {where}"

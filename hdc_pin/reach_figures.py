@@ -55,7 +55,7 @@ def goal_colours(table, colour_by: str = "arc") -> np.ndarray:
 
 
 def figure_map(table, path: str | Path, *, colour_by: str = "arc", slice_half_width: float | None = None, dpi: int = 130) -> Path:
-    """Draw the map of ``table`` (:class:`~hdc_pin.reach.ReachTable`) into the PNG ``path`` (atomically).
+    """Draw the map of ``table`` (:class:`~hdc_pin.reach_map.ReachTable`) into the PNG ``path`` (atomically).
 
     Args:
         table: The map's table.

@@ -56,7 +56,7 @@ class GoalJob(NamedTuple):
     Attributes:
         index: Position of the goal in the goal set (0-based).
         goal: (x, y, z) world frame [m].
-        seed: The planner seed of this goal (:func:`hdc_pin.reach.goal_seed`).
+        seed: The planner seed of this goal (:func:`hdc_pin.reach_map.goal_seed`).
         distance: Distance of the goal from the end effector at the start [m].
         plan: The plan file's path relative to ``folder``.
         folder: The map folder (absolute; the plan's URDF path is made relative to the plan file).
