@@ -101,6 +101,11 @@ def problem_of(task: PlanningTask):
     return cached[1]
 
 
+def load_model(task: PlanningTask) -> None:
+    """Load the task's model in this worker (:func:`problem_of`), e.g. before timing a map."""
+    problem_of(task)
+
+
 def _row(job: GoalJob, **values) -> dict:
     """A table row of ``job`` with the given values, the others empty (None)."""
     row = dict.fromkeys(COLUMNS)
