@@ -112,7 +112,7 @@ def run_reach(args: argparse.Namespace) -> int:
     """``hdc-pin reach``: exit 0 once every goal is finished (reached or not), 2 on bad input, 130 on Ctrl-C."""
     from .cli import _positive
     from .problem import Problem
-    from .reach_map import map_goals
+    from .reach_map import reach
     from .reach_store import TABLE
     from .scenario import load_task
 
@@ -134,7 +134,7 @@ def run_reach(args: argparse.Namespace) -> int:
     where = f"Dask scheduler {client.scheduler.address}" if client is not None else "local processes"
     bar = TerminalProgress() if sys.stdout.isatty() else None
     try:
-        table = map_goals(problem, goal_set, client, out=args.out, workers=args.workers, progress=bar, pictures=not args.no_pictures)
+        table = reach(problem, goal_set, client, out=args.out, workers=args.workers, progress=bar, pictures=not args.no_pictures)
     finally:
         if bar is not None:
             bar.close()

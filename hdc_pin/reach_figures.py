@@ -96,7 +96,7 @@ def figure_map(table, path: str | Path, *, colour_by: str = "arc", slice_half_wi
         ax.scatter(points[sel, a], points[sel, b], s=30, marker="x", color=[FAILED_COLOUR], label="failed")
         sel = shown & reached
         ax.scatter(points[sel, a], points[sel, b], s=30, c=values[sel], cmap=COLOUR_MAP, norm=norm, label="reached")
-        ax.plot(start[a], start[b], marker="*", color="k", markersize=13, linestyle="none", label="start end effector")
+        ax.plot(start[a], start[b], marker="*", markerfacecolor="none", markeredgecolor="k", markersize=16, linestyle="none", label="start end effector")
         ax.set_xlabel(f"{names[a]} [m]")
         ax.set_ylabel(f"{names[b]} [m]")
         ax.set_aspect("equal", adjustable="datalim")

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+import os
 import tempfile
 import time
 from collections.abc import Callable, Sequence
@@ -34,6 +35,7 @@ import numpy as np
 from .reach_goals import GoalSet, as_goal_set
 from .reach_store import COMPOSED_URDF, START_PLAN, MapFolder, plan_name, table_csv
 from .reach_worker import COLUMNS, GoalJob
+from .problem import Problem
 from .task import PlanningTask
 
 #: Seconds between two rewrites of ``results.csv`` during a map (each row file is written at once).
@@ -132,7 +134,7 @@ def make_jobs(problem, goal_set: GoalSet, folder: Path, urdf: Path, skip: Sequen
 
 
 def reach(
-    task: PlanningTask,
+    task: PlanningTask | Problem,
     goals: GoalSet | Sequence[Sequence[float]] | np.ndarray,
     client=None,
     *,
@@ -144,8 +146,9 @@ def reach(
     """Plan every goal of ``goals`` and return the table.
 
     Args:
-        task: The planning task; its goal is replaced by each goal in turn, its
-            planner options (``task.planner``: budget, mode, time limit, base seed) apply to every goal.
+        task: The planning task (or its :class:`~hdc_pin.problem.Problem`, already
+            built); its goal is replaced by each goal in turn, its planner options
+            (``task.planner``: budget, mode, time limit, base seed) apply to every goal.
         goals: A :class:`~hdc_pin.reach_goals.GoalSet` or (k, 3) positions, world frame [m].
         client: A ``distributed.Client``: plan on its cluster. None: local worker processes.
         out: The map folder (created; resumed when it holds this map). None: nothing is written.
@@ -161,28 +164,13 @@ def reach(
         HdcPinError: A task the model does not fit, bad goals, an ``out`` that
             cannot hold this map (:class:`~hdc_pin.reach_store.MapMismatch`: it holds another).
     """
-    from .problem import Problem
-
-    goal_set = as_goal_set(goals)
-    return map_goals(Problem(task), goal_set, client, out=out, workers=workers, progress=progress, pictures=pictures)
-
-
-def map_goals(
-    problem,
-    goal_set: GoalSet,
-    client=None,
-    *,
-    out: str | Path | None = None,
-    workers: int | None = None,
-    progress: Callable[[dict | None, int, int, int], None] | None = None,
-    pictures: bool = True,
-) -> ReachTable:
-    """:func:`reach` for a problem already built (the command line builds it to make the goal set)."""
     from .plan_output import plan_urdf_path
     from .reach_exec import DaskRunner, LocalRunner
     from .reach_goals import is_planar_arm
 
+    problem = task if isinstance(task, Problem) else Problem(task)
     task = problem.task
+    goal_set = as_goal_set(goals)
     start = tuple(float(v) for v in problem.integrator.ee_start_world)
     planar = is_planar_arm(problem)
     store = None
@@ -212,7 +200,10 @@ def map_goals(
             (folder / COMPOSED_URDF).write_text(problem.arm.urdf_text, encoding="utf-8")
         rows = store.finished() if store is not None else {}
         jobs = make_jobs(problem, goal_set, folder, urdf, skip=list(rows))
-        runner = DaskRunner(task, client) if client is not None else LocalRunner(task, workers)
+        if client is not None:
+            runner = DaskRunner(task, client)
+        else:  # no more processes than goals to plan
+            runner = LocalRunner(task, max(1, min(workers or os.cpu_count() or 1, len(jobs))))
         total, resumed = len(goal_set), len(rows)
         reached = sum(bool(r["reached"]) for r in rows.values())
         if progress is not None:

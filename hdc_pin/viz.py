@@ -501,6 +501,16 @@ def add_point_cloud(vis: meshcat.Visualizer, points: np.ndarray, colours: np.nda
     vis[_ROOT][name].set_object(mg.Points(geometry, mg.PointsMaterial(size=size)))  # meshcat sends vertexColors
 
 
+def point_size(points: np.ndarray, radius: float) -> float:
+    """A point size [m] of about half the spacing of ``points`` (k, 3), as if they filled their box evenly."""
+    spread = np.ptp(points, axis=0) if len(points) > 1 else np.zeros(3)
+    dims = int(np.sum(spread > 1e-9))
+    if dims == 0:
+        return max(0.01, 0.02 * radius)
+    spacing = float(spread.max()) / max(len(points) ** (1.0 / dims) - 1.0, 1.0)
+    return max(0.005, 0.5 * spacing)
+
+
 def reach_map_html(start_plan: Plan | str | os.PathLike[str], points: np.ndarray, colours: np.ndarray, legend: str) -> str:
     """The offline HTML page of a reachability map: the arm at its start (``start_plan``) and the goals as a point cloud.
 
@@ -513,8 +523,8 @@ def reach_map_html(start_plan: Plan | str | os.PathLike[str], points: np.ndarray
     plan = _as_plan(start_plan)
     vis, window = recording_visualizer()
     info = build_scene(vis, plan, play=False)
-    spread = float(np.ptp(np.asarray(points), axis=0).max()) if len(points) > 1 else info.radius
-    add_point_cloud(vis, points, colours, size=max(0.01, 0.03 * max(spread, 0.1)))
+    vis[_ROOT]["goal"].delete()  # the scenario's own goal: not one of the map's
+    add_point_cloud(vis, points, colours, size=point_size(np.asarray(points, dtype=float), info.radius))
     return _recorded_html(window, f"hdc-pin reachability map: {plan.path.parent.name}", legend)
 
 
