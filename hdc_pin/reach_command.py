@@ -109,7 +109,8 @@ def _client(args: argparse.Namespace):
 
 
 def run_reach(args: argparse.Namespace) -> int:
-    """``hdc-pin reach``: exit 0 once every goal is finished (reached or not), 2 on bad input, 130 on Ctrl-C."""
+    """``hdc-pin reach``: exit 0 once every goal is finished (reached or not), 1 if the cluster
+    cancelled some (rerun to finish), 2 on bad input, 130 on Ctrl-C."""
     from .cli import _positive
     from .problem import Problem
     from .reach_map import reach
@@ -147,6 +148,10 @@ def run_reach(args: argparse.Namespace) -> int:
         f"{failed} failed, on {where}"
     )
     print(f"wrote {args.out / TABLE}")
+    missing = len(goal_set) - len(table)
+    if missing:  # a cluster that cancelled goals: they are planned by the next run
+        print(f"{missing} of {len(goal_set)} goals were not planned (cancelled by the cluster): rerun the command to finish the map")
+        return 1
     return 0
 
 

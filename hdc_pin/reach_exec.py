@@ -185,6 +185,8 @@ class DaskRunner:
         try:
             for future in as_completed(futures, loop=self.client.loop):
                 job = by_key[future.key]
+                if future.status == "cancelled":  # not planned (the cluster dropped it): left for a rerun
+                    continue
                 if future.status == "finished":
                     outcome = future.result()
                 else:  # KilledWorker (the goal took down too many workers) or another cluster error
