@@ -32,6 +32,7 @@ bench: $(STAMP)
 	$(PY) -m pip install --quiet -e '.[test,bench]'
 	$(HDC) bench rollout
 	$(HDC) bench planner
+	$(HDC) bench reach
 
 clean:
 	rm -rf $(OUT) .pytest_cache build *.egg-info
