@@ -90,8 +90,12 @@ class LocalRunner:
                 initializer=_init_worker,
                 initargs=(self.task,),
             )
-            for future in [self._pool.submit(_worker_pid) for _ in range(self.workers)]:
-                future.result()
+            try:
+                for future in [self._pool.submit(_worker_pid) for _ in range(self.workers)]:
+                    future.result()
+            except concurrent.futures.process.BrokenProcessPool as e:
+                self.close()
+                raise WorkersLost(f"the worker processes did not start ({e})") from e
         return sorted(p.pid for p in getattr(self._pool, "_processes", {}).values())
 
     def close(self) -> None:

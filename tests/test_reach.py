@@ -455,3 +455,10 @@ def test_import_and_help_load_no_dask():
     code = "import sys, hdc_pin, hdc_pin.cli; hdc_pin.cli._build_parser(); print(sorted(m for m in ('dask', 'distributed', 'tqdm', 'matplotlib') if m in sys.modules)); assert callable(hdc_pin.reach)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True).stdout
     assert out.strip() == "[]"
+
+
+def test_every_column_is_documented():
+    """docs/formats.md describes every column of the results table."""
+    text = (ROOT / "docs" / "formats.md").read_text()
+    table = text[text.index("| column | unit | meaning |") : text.index("**Resuming.**")]
+    assert [name for name in COLUMNS if f"**{name}**" not in table] == []
