@@ -399,6 +399,7 @@ def _reach_row(name: str, workers: int, elapsed: float, outcomes: list) -> dict:
         "dispatch_per_goal_s": per_goal - float(inside.mean()),
         "dispatch_share": (per_goal - float(inside.mean())) / float(planner.mean()),
         "reached": sum(bool(o.row["reached"]) for o in outcomes),
+        "worker_cpu_share": float(sum(o.cpu_time for o in outcomes) / max(inside.sum(), 1e-12)),
     }
 
 
@@ -487,7 +488,7 @@ def bench_reach(
 
 def format_reach_table(result: dict) -> str:
     """A plain-text table of :func:`bench_reach`."""
-    header = f"{'runner':42s} {'goals/s':>8s} {'planner s':>10s} {'overhead':>9s} {'plan file':>9s} {'dispatch':>9s} {'same':>5s}"
+    header = f"{'runner':42s} {'goals/s':>8s} {'planner s':>10s} {'overhead':>9s} {'plan file':>9s} {'dispatch':>9s} {'cpu':>5s} {'same':>5s}"
     lines = [
         f"{result['scenario']}: {result['goals']} goals at {result['radius']} m, mode {result['mode']}, "
         f"{result['max_evaluations']} evaluations; load average {result['load_average_before'][0]:.2f} before, "
@@ -498,12 +499,13 @@ def format_reach_table(result: dict) -> str:
     for r in result["runs"]:
         lines.append(
             f"{r['runner']:42s} {r['goals_per_s']:8.2f} {r['planner_time_mean_s']:10.3f} {100 * r['overhead_share']:8.1f}% "
-            f"{1000 * r['plan_file_time_mean_s']:7.1f}ms {100 * r['dispatch_share']:8.1f}% {'yes' if r['same_table_as_1_worker'] else 'NO':>5s}"
+            f"{1000 * r['plan_file_time_mean_s']:7.1f}ms {100 * r['dispatch_share']:8.1f}% {100 * r['worker_cpu_share']:4.0f}% "
+            f"{'yes' if r['same_table_as_1_worker'] else 'NO':>5s}"
         )
     lines.append(
         f"2 workers / 1 worker: {result['speedup_2_workers']:.2f}x goals per second. planner s: mean planner wall time per goal; "
         "overhead: workers x elapsed / goals beyond it, as a share of it; plan file: of it, the dense trajectory and replay "
         "of a reached goal's plan (mean over all goals); dispatch: the rest (transport, scheduling, idle workers at the end); "
-        "same: reached flags, seeds and errors (to 1e-9 m) equal to the 1-worker run."
+        "cpu: CPU time of the workers over their time on the goals (below 100 %: the cores are shared with other work); same: reached flags, seeds and errors (to 1e-9 m) equal to the 1-worker run."
     )
     return "\n".join(lines)

@@ -80,12 +80,14 @@ class GoalOutcome(NamedTuple):
         document: The plan document of a reached goal, else None.
         worker_time: Seconds spent in :func:`plan_goal` (planning, plan document, replay).
         pid: The worker process.
+        cpu_time: CPU seconds of the worker thread in that time (below ``worker_time`` when the core is shared).
     """
 
     row: dict
     document: dict | None
     worker_time: float
     pid: int
+    cpu_time: float = 0.0
 
 
 _local = threading.local()
@@ -126,12 +128,12 @@ def plan_goal(task: PlanningTask, job: GoalJob) -> GoalOutcome:
     Never raises an ``Exception``: a goal whose planning fails is returned with
     ``reached = False``, ``stop = "failed"`` and the error in ``failure``.
     """
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.thread_time()
     try:
         row, document = _plan(task, problem_of(task), job)
     except Exception as e:  # the map goes on; the goal is recorded as failed
         return failed_outcome(job, f"{type(e).__name__}: {e}", time.perf_counter() - t0, os.getpid())
-    return GoalOutcome(row, document, time.perf_counter() - t0, os.getpid())
+    return GoalOutcome(row, document, time.perf_counter() - t0, os.getpid(), time.thread_time() - c0)
 
 
 def _plan(task: PlanningTask, problem, job: GoalJob) -> tuple[dict, dict | None]:
