@@ -34,7 +34,7 @@ from hdc_pin.reach_worker import COLUMNS, plan_goal
 from hdc_pin.scenario import load_task
 
 from conftest import PAPER_SCENARIO, ROOT
-from test_hardening import _exit_2, _snapshot
+from test_hardening import _exit_2
 
 #: The small planar map: a 3 x 3 grid, 0.1 m apart, around the paper arm's start end effector, 300 evaluations a goal.
 BUDGET = 300
@@ -416,9 +416,6 @@ def test_external_scheduler_through_the_command_line(tmp_path, reference, capsys
 
 def test_map_figure_of_a_spatial_grid_has_three_slices(tmp_path):
     """A 3 x 3 x 3 grid drawn as three slices through the start (a table made here, not planned)."""
-    import base64
-    import re
-
     from hdc_pin.reach_map import ReachTable
     from hdc_pin.reach_figures import figure_map, goal_colours
 
