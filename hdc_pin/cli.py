@@ -110,8 +110,13 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--format", required=True, help="csv, ros2 or json")
     p.add_argument("--out", required=True, type=Path, help="file to write (ros2: also <stem>.base.yaml next to it)")
 
+    from .reach_command import add_bench_reach_parser, add_reach_parser
+
+    add_reach_parser(sub)
+
     p = sub.add_parser("bench", help="benchmarks")
     bench = p.add_subparsers(dest="bench", required=True, parser_class=_ArgumentParser)
+    add_bench_reach_parser(bench)
     b = bench.add_parser("rollout", help="cost of a rate evaluation and of one evaluate, against the bare centroidal map")
     b.add_argument("--json", action="store_true")
     b.add_argument("--repeat", type=int, default=5, help="timing repeats; the best is kept")
@@ -368,6 +373,10 @@ def _parse_distances(text: str) -> tuple[float, ...]:
 def _cmd_bench(args: argparse.Namespace) -> int:
     from . import bench
 
+    if args.bench == "reach":
+        from .reach_command import run_bench_reach
+
+        return run_bench_reach(args)
     if args.bench == "rollout":
         _positive("--repeat", args.repeat, 1)
         rows = bench.bench_rollout(repeat=args.repeat)
@@ -409,6 +418,12 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_reach(args: argparse.Namespace) -> int:
+    from .reach_command import run_reach
+
+    return run_reach(args)
+
+
 _COMMANDS = {
     "plan": _cmd_plan,
     "replay": _cmd_replay,
@@ -419,6 +434,7 @@ _COMMANDS = {
     "bench": _cmd_bench,
     "retime": _cmd_retime,
     "export": _cmd_export,
+    "reach": _cmd_reach,
 }
 
 

@@ -153,6 +153,22 @@ def check_plan_outputs(problem: Problem, out: str | Path) -> Path:
     return urdf
 
 
+def add_result_block(problem: Problem, doc: dict, out: str | Path, trajectory: Trajectory, result: dict | None = None) -> dict:
+    """Replay the plan document ``doc`` (its URDF must exist) and fill its ``result`` block.
+
+    The block gets the status (goal within tolerance, no joint-limit
+    violation, from the dense samples), the end-effector error [m], the
+    joint-limit violation and margin [rad], the replayed attitude deviation
+    [rad] and the end effector [m], then the entries of ``result``.
+
+    Returns:
+        The replay report (:func:`hdc_pin.verify.replay_plan`).
+    """
+    report = replay_plan(parse_plan(doc, out)).report
+    doc["result"] = {**result_figures(trajectory, problem.goal, problem.tolerance, report), **(result or {})}
+    return report
+
+
 def write_problem_plan(
     problem: Problem, out: str | Path, primitives: Sequence[int], durations: Sequence[float], result: dict | None = None
 ) -> tuple[dict, dict]:
@@ -182,8 +198,7 @@ def write_problem_plan(
                 write_atomically(urdf, problem.arm.urdf_text)
             except OSError as e:
                 raise OutputError(urdf, f"cannot write the composed URDF ({e.strerror or e})") from e
-        report = replay_plan(parse_plan(doc, out)).report
-        doc["result"] = {**result_figures(trajectory, problem.goal, problem.tolerance, report), **(result or {})}
+        report = add_result_block(problem, doc, out, trajectory, result)
         try:
             write_plan(out, doc)
         except OSError as e:
