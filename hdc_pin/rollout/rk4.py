@@ -268,47 +268,49 @@ class PathIntegrator:
         The scan stops before the first node outside the joint limits, or where
         the primitive becomes singular, and at ``length`` at the latest. At the
         ``fast`` fidelity the curve is integrated with the fidelity's own steps
-        and the nodes are interpolated between them (:func:`hermite`).
+        and the nodes are interpolated between them (:func:`hermite_samples`).
         """
         joints = list(self.primitive(signed_primitive).joints)
         h = (self.options.step if spacing is None else spacing) / self._speed
         count = max(1, math.ceil(length / h - 1e-9))
         h = length / count
-        phi = np.asarray(phi, dtype=float).copy()
-        taus, nodes, ees = [0.0], [phi.copy()], [self.ee_and_base_in_world(phi)[0]]
+        phi = np.asarray(phi, dtype=float)
         lower, upper = self.arm.lower[joints], self.arm.upper[joints]
         y, k1, stop = [phi[j] for j in joints], None, "length"
         self.arm.configuration(phi, out=self.q_work)
-        points = self._interpolated_scan(signed_primitive, y, length, count) if self.fidelity == "fast" else None
-        for i in range(count):
-            if points is not None:
-                if i >= len(points):
-                    stop = "singular"
-                    break
-                y = points[i]
-            else:
+        if self.fidelity == "fast":
+            values = self._interpolated_scan(signed_primitive, y, length, count)
+            stop = "singular" if len(values) < count else stop
+        else:
+            values = []
+            bounds = list(zip(lower.tolist(), upper.tolist()))
+            for _ in range(count):
                 try:
                     y, k1, _ = self._advance(signed_primitive, y, k1, h, h)
                 except SingularPrimitive:
                     stop = "singular"
                     break
-            if np.any(np.asarray(y) < lower) or np.any(np.asarray(y) > upper):
-                stop = "limit"
-                break
-            phi[joints] = y
-            taus.append((i + 1) * h)
-            nodes.append(phi.copy())
-            ees.append(self.ee_and_base_in_world(phi)[0])  # rewrites q_work with phi: consistent
-        return CurveScan(tau=np.array(taus), joints=np.array(nodes), ee_world=np.array(ees), stop=stop)
+                values.append(y)
+                if any(v < lo or v > hi for v, (lo, hi) in zip(y, bounds)):
+                    break  # the node outside: cut below
+        actuated = np.asarray(values, dtype=float).reshape(-1, len(joints))
+        outside = np.flatnonzero(np.any((actuated < lower) | (actuated > upper), axis=1))
+        if outside.size:
+            actuated, stop = actuated[: outside[0]], "limit"
+        nodes = np.repeat(phi[None, :], len(actuated) + 1, axis=0)
+        nodes[1:, joints] = actuated
+        ees = np.array([self.ee_and_base_in_world(node)[0] for node in nodes])  # rewrites q_work: consistent
+        return CurveScan(tau=h * np.arange(len(nodes)), joints=nodes, ee_world=ees, stop=stop)
 
-    def _interpolated_scan(self, signed_primitive: int, y: list[float], length: float, count: int) -> list[list[float]]:
+    def _interpolated_scan(self, signed_primitive: int, y: list[float], length: float, count: int) -> np.ndarray:
         """Actuated values at ``length * i / count``, i = 1..count, interpolated between integration
-        nodes (``q_work`` must hold the locked joints); fewer where the primitive becomes singular."""
+        nodes (``q_work`` must hold the locked joints), (K, m_b + 1); fewer rows where the primitive
+        becomes singular."""
         rate = self.rate_function(signed_primitive)
         try:
             nodes = [(0.0, y, rate(y, y, 0.0))]
         except SingularPrimitive:
-            return []  # singular at the start
+            return np.empty((0, len(y)))  # singular at the start
         try:
             self._advance(signed_primitive, y, nodes[0][2], length, self.options.step / self._speed, nodes=nodes)
         except SingularPrimitive:
@@ -316,7 +318,7 @@ class PathIntegrator:
         targets = length * np.arange(1, count + 1) / count
         targets[-1] = length
         targets = targets[targets <= nodes[-1][0]]
-        return hermite_samples(nodes, targets)[0].tolist() if targets.size else []
+        return hermite_samples(nodes, targets)[0] if targets.size else np.empty((0, len(y)))
 
     # -- dense rollout for the plan file ------------------------------------------
 
