@@ -156,7 +156,9 @@ class Steering:
 
     def __post_init__(self) -> None:
         p = self.ctx.problem
-        self.problem, self.rollout, self.arm = p, self.ctx.rollout, p.arm  # the search's fidelity
+        # The task's own rollout, not the search's fast one: a path of hundreds of segments
+        # is sensitive to its start, and the steering builds it one checked piece at a time.
+        self.problem, self.rollout, self.arm = p, p.integrator, p.arm
         self.options = self.ctx.options
         self.codes = [c for c in self.ctx.codes if c != 0]
         self.positive = sorted({abs(c) for c in self.codes})
