@@ -304,7 +304,7 @@ class PlannerOptions(_Options):
         long_waypoints: Steering: joint-space waypoints (end effector at the goal) tried when
             the descent on the end-effector error stalls.
         compress: Shorten a long plan once it reaches the goal (:mod:`hdc_pin.search.compress`).
-        search_rollout: ``"fast"``: the search rolls out at the fast fidelity
+        search_rollout: ``"fast"``: the slot search rolls out at the fast fidelity
             (:mod:`hdc_pin.rollout.fidelity`) and the answer again at the task's own
             (``"fine"``), polished there if it misses; ``"fine"``: the search uses the task's own.
     """
