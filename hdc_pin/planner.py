@@ -425,6 +425,8 @@ def explain(result: PlanResult, problem: Problem) -> str:
         why += f"; moves towards the goal were blocked by: {shown}"
     elif result.mode == "slots" and result.stop not in ("max_evaluations", "max_time"):
         why += "; try planner.mode = \"long\" or \"auto\""
+    if not math.isfinite(result.error):  # evaluate() gives inf exactly when a primitive turns singular
+        return f"{why}; the best path, rolled out from the start, meets a singular configuration of one of its primitives"
     return f"{why}; best error {result.error:.3g} m"
 
 

@@ -221,3 +221,16 @@ def test_random_restarts_reach_a_target_the_structured_search_misses():
     assert result.counts["random_restarts"] >= 1
     again = plan(problem, seed=0, max_evaluations=5000)  # random restarts are seeded too
     assert again.primitives == result.primitives and again.durations == result.durations
+
+
+def test_explain_names_a_singular_best_path(paper_problem):
+    """A best path with no end point (a singular primitive from the start) says so, not 'best error inf m'."""
+    import dataclasses
+    import math
+
+    from hdc_pin.planner import explain
+
+    result = plan(paper_problem, seed=0, max_evaluations=5)
+    singular = dataclasses.replace(result, reached=False, error=math.inf, stop="max_evaluations")
+    text = explain(singular, paper_problem)
+    assert "singular configuration" in text and "inf" not in text
