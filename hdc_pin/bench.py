@@ -19,7 +19,7 @@ import numpy as np
 import pinocchio as pin
 
 from .compose import example_robot_urdf, mount_arm_on_box
-from .model import FloatingArm, load_floating_arm, reach_bound
+from .model import FloatingArm, load_floating_arm
 from .options import RolloutOptions
 from .rollout import PathIntegrator, Segment, available_backends, make_rollout
 from .rollout.fidelity import fast_options
@@ -82,7 +82,7 @@ def bench_arm(name: str, arm: FloatingArm, start: np.ndarray, repeat: int = 5, t
     reference = PathIntegrator(arm, start, RolloutOptions(step=RolloutOptions().step / 20)).end_state(segments)
     fidelities = {
         "fine": RolloutOptions(),
-        "fast": fast_options(RolloutOptions(), tolerance, 0.5 * reach_bound(arm)),
+        "fast": fast_options(RolloutOptions(), tolerance, arm),
     }
     rows = []
     for backend in (b for b in available_backends() if b != "auto"):

@@ -263,7 +263,7 @@ def _result(
         try:  # the plan file samples the path densely; a singular primitive met only there is no plan
             ctx.problem.trajectory(*key)
         except SingularPrimitive as e:
-            best = ctx.memo[key] = dataclasses.replace(best, singular=e.primitive)
+            best = ctx.fine().memo[key] = dataclasses.replace(best, singular=e.primitive)
     reached = ctx.feasible(best) and best.error <= ctx.problem.tolerance
     gap = None
     if ctx.fidelity == "fast":  # how far the search's rollout of the answer was from the plan's

@@ -26,7 +26,7 @@ import numpy as np
 
 from .collision import Clearance, CollisionChecker, read_disabled_pairs
 from .exceptions import ScenarioError
-from .model import FloatingArm, reach_bound
+from .model import FloatingArm
 from .momentum import check_free_axes_stay_still
 from .primitives import Primitive, rate_bound
 from .robot import load_robot
@@ -259,8 +259,7 @@ class Problem:
             raise ValueError(f"fidelity must be 'fine' or 'fast', got {fidelity!r}")
         fast = self._fast_rollouts.get(self.tolerance)
         if fast is None:
-            lever = 0.5 * reach_bound(self.arm)  # the kinematic tree's length: |d p_ee| <= lever |d phi|
-            options = fast_options(self.task.rollout, self.tolerance, lever)
+            options = fast_options(self.task.rollout, self.tolerance, self.arm)
             fast = self._fast_rollouts[self.tolerance] = make_rollout(self.arm, self.start, options, fidelity="fast")
         return fast
 

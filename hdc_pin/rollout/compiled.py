@@ -51,7 +51,8 @@ JOINT_TYPES = {
     "JointModelPZ": 11,
     "JointModelPrismaticUnaligned": 12,
 }
-_UNALIGNED = {4, 8, 12}
+#: The joint types whose axis is copied too.
+_UNALIGNED = {JOINT_TYPES[name] for name in JOINT_TYPES if name.endswith("Unaligned")}
 #: Largest relative difference between the C++ and Python centroidal maps accepted at construction.
 MODEL_CHECK_TOLERANCE = 1e-12
 # Status codes of compiled_rk4.cpp.
@@ -234,14 +235,5 @@ class CompiledIntegrator(PathIntegrator):
         )  # fmt: skip
         if status != _OK:
             raise ValueError(f"compiled rollout failed with status {status}")
-        ee, _ = self.ee_and_base_in_world(phi)
-        margin = float(min(np.min(lo - self.arm.lower), np.min(self.arm.upper - hi)))
         singular = int(self._singular[0])
-        return RolloutEnd(
-            joints=phi,
-            ee_world=ee,
-            violation=max(0.0, -margin),
-            margin=margin,
-            singular=singular if singular != 0 else None,
-            rate_evaluations=int(self._evaluations[0]),
-        )
+        return self._rollout_end(phi, lo.tolist(), hi.tolist(), singular if singular != 0 else None, int(self._evaluations[0]))

@@ -223,7 +223,6 @@ class PathIntegrator:
         self._check(segments)
         arm = self.arm
         phi = (self.start if start is None else np.asarray(start, dtype=float)).tolist()
-        lower, upper = self._lower, self._upper
         lo_seen = list(phi)
         hi_seen = list(phi)
         evaluations = 0
@@ -248,9 +247,13 @@ class PathIntegrator:
                 hi_seen[j] = extremes[1][i]
             if singular is not None:
                 break
-        phi_end = np.array(phi)
+        return self._rollout_end(np.array(phi), lo_seen, hi_seen, singular, evaluations)
+
+    def _rollout_end(self, phi_end: np.ndarray, lo_seen, hi_seen, singular: int | None, evaluations: int) -> RolloutEnd:
+        """The :class:`RolloutEnd` of joints ``phi_end`` (n,) whose path ranged over ``[lo_seen, hi_seen]`` (n,) [rad]."""
         ee, _ = self.ee_and_base_in_world(phi_end)
-        margin = min(min(a - lo for a, lo in zip(lo_seen, lower)), min(hi - b for b, hi in zip(hi_seen, upper)))
+        lower, upper = self._lower, self._upper
+        margin = float(min(min(a - lo for a, lo in zip(lo_seen, lower)), min(hi - b for b, hi in zip(hi_seen, upper))))
         return RolloutEnd(
             joints=phi_end,
             ee_world=ee,
@@ -302,19 +305,26 @@ class PathIntegrator:
         ees = np.array([self.ee_and_base_in_world(node)[0] for node in nodes])  # rewrites q_work: consistent
         return CurveScan(tau=h * np.arange(len(nodes)), joints=nodes, ee_world=ees, stop=stop)
 
+    def _curve_nodes(self, signed_primitive: int, y: list[float], length: float, nodes: list) -> None:
+        """Append ``(tau, y, dy/dtau)`` of the start and of every planning step over ``length`` to ``nodes``
+        (``q_work`` must hold the locked joints); the nodes reached stand if it raises.
+
+        Raises:
+            SingularPrimitive: The primitive is or becomes singular before ``length``.
+        """
+        nodes.append((0.0, y, self.rate_function(signed_primitive)(y, y, 0.0)))
+        self._advance(signed_primitive, y, nodes[0][2], length, self.options.step / self._speed, nodes=nodes)
+
     def _interpolated_scan(self, signed_primitive: int, y: list[float], length: float, count: int) -> np.ndarray:
         """Actuated values at ``length * i / count``, i = 1..count, interpolated between integration
         nodes (``q_work`` must hold the locked joints), (K, m_b + 1); fewer rows where the primitive
         becomes singular."""
-        rate = self.rate_function(signed_primitive)
+        nodes: list = []
         try:
-            nodes = [(0.0, y, rate(y, y, 0.0))]
+            self._curve_nodes(signed_primitive, y, length, nodes)
         except SingularPrimitive:
-            return np.empty((0, len(y)))  # singular at the start
-        try:
-            self._advance(signed_primitive, y, nodes[0][2], length, self.options.step / self._speed, nodes=nodes)
-        except SingularPrimitive:
-            pass  # the nodes reached before it stand
+            if not nodes:
+                return np.empty((0, len(y)))  # singular at the start
         targets = length * np.arange(1, count + 1) / count
         targets[-1] = length
         targets = targets[targets <= nodes[-1][0]]
@@ -428,22 +438,18 @@ class PathIntegrator:
         Raises:
             SingularPrimitive: The primitive becomes singular before ``tau[-1]``.
         """
-        opts = self.options
         joints = list(self.primitive(signed_primitive).joints)
         phi = np.asarray(phi, dtype=float)
         tau = np.asarray(tau, dtype=float)
         self.arm.configuration(phi, out=self.q_work)
-        y0 = [phi[j] for j in joints]
-        rate = self.rate_function(signed_primitive)
-        k0 = rate(y0, y0, 0.0)
-        nodes = [(0.0, y0, k0)]
-        self._advance(signed_primitive, y0, None, float(tau[-1]), opts.step / self._speed, nodes=nodes)
-        node_times = [t for t, _, _ in nodes]
+        nodes: list = []
+        self._curve_nodes(signed_primitive, [phi[j] for j in joints], float(tau[-1]), nodes)
         out_phi = np.repeat(phi[None, :], tau.size, axis=0)
         out_v = np.zeros((tau.size, self.arm.n))
         if self.fidelity == "fast":  # interpolated between the nodes: no rate evaluation
             out_phi[:, joints], out_v[:, joints] = hermite_samples(nodes, tau)
             return out_phi, out_v
+        node_times = [t for t, _, _ in nodes]
         for i, target in enumerate(tau):
             k = min(bisect.bisect_right(node_times, float(target)) - 1, len(nodes) - 1)
             t_node, y, k1 = nodes[k]

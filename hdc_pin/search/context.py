@@ -157,8 +157,8 @@ class SearchContext:
     def fine(self) -> SearchContext:
         """This search at the task's own rollout fidelity (itself if it is already fine).
 
-        It shares the options (but ``search_rollout = "fine"``), the progress and the
-        target; it has its own memo and a ledger of :data:`FINE_BUDGET` evaluations,
+        It shares the problem and the options (but ``search_rollout = "fine"``), hence the
+        target; it has no progress callback, its own memo and a ledger of :data:`FINE_BUDGET` evaluations,
         so that it can check and polish an answer after the search's budget is spent
         (its rollouts are noted as ``fine_rollouts`` in the search's ledger).
         """
