@@ -19,7 +19,7 @@ from .exceptions import (
     ViewerError,
 )
 
-__version__ = "0.1.0"
+from .version import __version__
 
 #: Public name -> the module that defines it. Imported on first use (PEP 562), so that
 #: ``import hdc_pin`` and ``hdc-pin --help`` do not load Pinocchio, scipy or yourdfpy.
@@ -30,8 +30,9 @@ _LAZY = {
     "PlannerOptions": "options",
     "RolloutOptions": "options",
     "SearchSpace": "options",
-    "Plan": "planfile",
-    "load_plan": "planfile",
+    "Plan": "planfile.format",
+    "load_plan": "planfile.format",
+    "write_plan": "planfile.write",
     "PlanResult": "planner",
     "plan": "planner",
     "plan_task": "planner",
@@ -39,8 +40,8 @@ _LAZY = {
     "enumerate_primitives": "primitives",
     "Evaluation": "problem",
     "Problem": "problem",
-    "ReachTable": "reach_map",
-    "reach": "reach_map",
+    "ReachTable": "reachability.map",
+    "reach": "reachability.map",
     "Bus": "robot",
     "RobotSpec": "robot",
     "load_robot": "robot",
@@ -112,4 +113,5 @@ __all__ = [
     "plan_task",
     "reach",
     "replay_plan",
+    "write_plan",
 ]

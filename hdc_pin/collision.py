@@ -38,7 +38,6 @@ import pinocchio as pin
 from .exceptions import ModelError
 from .model import FloatingArm
 
-
 #: A path check looks at every this-many-th dense sample first (:meth:`CollisionChecker.first_colliding_sample`).
 COARSE_STRIDE = 5
 

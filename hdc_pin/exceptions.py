@@ -106,3 +106,31 @@ class ViewerError(HdcPinError):
     def __init__(self, reason: str) -> None:
         self.reason = reason
         super().__init__(f"meshcat viewer: {reason}")
+
+
+class RetimeError(HdcPinError):
+    """The time-law solver found no rest-to-rest law for a segment (it should always exist)."""
+
+    def __init__(self, segment: int, reason: str) -> None:
+        self.segment = segment
+        super().__init__(f"segment {segment + 1}: {reason}")
+
+
+class MapMismatch(OutputError):
+    """The folder holds another map (another task, planner options or goal set) than the one asked for."""
+
+
+class WorkersLost(HdcPinError):
+    """Worker processes keep dying before any goal finishes."""
+
+    def __init__(self, reason: str) -> None:
+        self.reason = reason
+        super().__init__(reason)
+
+
+class ClusterError(HdcPinError):
+    """A local Dask scheduler or worker did not start."""
+
+    def __init__(self, reason: str) -> None:
+        self.reason = reason
+        super().__init__(f"dask cluster: {reason}")

@@ -45,6 +45,18 @@ def write_atomically(path: str | os.PathLike[str], data: str | bytes) -> None:
         raise
 
 
+def write_output(path: str | os.PathLike[str], data: str | bytes, what: str) -> None:
+    """:func:`write_atomically`, with a failure reported as the output ``what`` that cannot be written.
+
+    Raises:
+        OutputError: ``path``: "cannot write <what> (<reason>)"; the target is unchanged.
+    """
+    try:
+        write_atomically(path, data)
+    except OSError as e:
+        raise OutputError(path, f"cannot write {what} ({e.strerror or e})") from e
+
+
 def same_file(a: str | os.PathLike[str], b: str | os.PathLike[str]) -> bool:
     """True if the two paths name one file (through links too, when both exist)."""
     try:

@@ -32,8 +32,8 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from .urdf_cache import checked_urdf
 from .exceptions import FrameNotFound, JointNotFound, ModelError, ScenarioError
+from .urdf_cache import checked_urdf
 
 AXES = "xyz"
 
@@ -128,6 +128,22 @@ class FloatingArm:
                 q[iq + 1] = math.sin(value)
             else:
                 q[iq] = value
+        return q
+
+    def configuration_with_base(
+        self, phi: Sequence[float], base_position: Sequence[float], base_orientation_xyzw: Sequence[float]
+    ) -> np.ndarray:
+        """Full configuration ``q`` (nq,) for arm joints ``phi`` and a base pose in the world frame.
+
+        Args:
+            phi: (n,) planned joint values [rad or m].
+            base_position: (3,) base frame origin [m].
+            base_orientation_xyzw: (4,) base orientation quaternion (normalised here).
+        """
+        q = self.configuration(phi)
+        q[:3] = base_position
+        xyzw = np.asarray(base_orientation_xyzw, dtype=float)
+        q[3:7] = xyzw / np.linalg.norm(xyzw)
         return q
 
     def joint_values(self, q: np.ndarray) -> np.ndarray:
@@ -393,6 +409,25 @@ def ee_and_com_in_base(arm: FloatingArm, data: pin.Data, q: np.ndarray) -> tuple
     com = pin.centerOfMass(arm.model, data, q).copy()  # also runs forward kinematics
     ee = pin.updateFramePlacement(arm.model, data, arm.ee_frame_id).translation.copy()
     return ee, com
+
+
+#: A planned joint whose end-effector motion has a z component below this [m/rad] moves in the plane.
+PLANAR_JACOBIAN_TOLERANCE = 1e-9
+
+
+def is_planar_arm(arm: FloatingArm, phi: Sequence[float]) -> bool:
+    """True when the arm moves in a plane z = const: it holds only the z attitude and no
+    planned joint moves the end effector along z at joints ``phi`` (position Jacobian).
+
+    A held ``"z"`` alone is accepted only for arms whose other attitude axes
+    cannot be excited (:func:`hdc_pin.momentum.check_free_axes_stay_still`), so
+    such an arm keeps its end effector in the plane everywhere.
+    """
+    if arm.controlled_axes != "z":
+        return False
+    data = arm.create_data()
+    J = pin.computeFrameJacobian(arm.model, data, arm.configuration(phi), arm.ee_frame_id, pin.LOCAL_WORLD_ALIGNED)
+    return bool(np.all(np.abs(J[2, list(arm.v_index)]) <= PLANAR_JACOBIAN_TOLERANCE))
 
 
 def reach_bound(arm: FloatingArm) -> float:

@@ -24,7 +24,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, fields
 from typing import Any, TypeVar
 
-from .exceptions import OptionError
+from .exceptions import OptionError, ScenarioError
 
 RATE_MODES = ("unit", "paper")
 TIME_SCALINGS = ("constant", "smooth", "limits")
@@ -52,6 +52,14 @@ def check_number(key: str, value: Any, *, positive: bool = False, nonnegative: b
     if nonnegative and x < 0:
         raise OptionError(key, f"must be >= 0, got {value!r}")
     return x
+
+
+def check_positive(key: str, value: Any) -> float:
+    """A finite number > 0 (bool refused), as a float: the one check of a positive quantity
+    given as an argument (a grid spacing, a radius, an acceleration limit)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value) and value > 0):
+        raise ScenarioError(key, f"must be a finite number > 0, got {value!r}")
+    return float(value)
 
 
 def check_integer(key: str, value: Any, *, minimum: int | None = None, maximum: int | None = None) -> int:
@@ -202,7 +210,7 @@ class RolloutOptions(_Options):
         time_scaling: ``"constant"`` (the paper's constant ``xi``), ``"smooth"``
             (rest to rest per segment, same path) or ``"limits"`` (the plan file's
             samples timed rest to rest and time-optimally under the joint velocity and
-            acceleration limits, :mod:`hdc_pin.retime`; the rollout itself is ``constant``).
+            acceleration limits, :mod:`hdc_pin.timing.retime`; the rollout itself is ``constant``).
         sample_spacing: Dense output: largest joint motion between samples [rad],
             in [1e-4, 0.1] (the problem also bounds the samples of a whole trajectory).
         backend: The rollout backend (:func:`hdc_pin.rollout.available_backends`); ``"auto"``:
@@ -353,3 +361,19 @@ PLANNER_TABLE = (RolloutOptions, SearchSpace, CollisionOptions, PlannerOptions)
 def planner_table_keys() -> set[str]:
     """Every key of the ``[planner]`` table (last key part)."""
     return {key.rsplit(".", 1)[-1] for cls in PLANNER_TABLE for key in cls.keys().values()}
+
+
+def check_max_acceleration(key: str, value: Any) -> float | tuple[float, ...]:
+    """``[robot] max_acceleration``: one number > 0 or a non-empty list of numbers > 0, all finite [rad/s^2]."""
+    values = value if isinstance(value, (list, tuple)) else [value]
+    if not values:
+        raise ScenarioError(key, "must be a number or a non-empty list of numbers [rad/s^2]")
+    checked = []
+    for i, v in enumerate(values):
+        name = key if not isinstance(value, (list, tuple)) else f"{key}[{i}]"
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise ScenarioError(name, f"must be a number [rad/s^2], got {v!r}")
+        if not (math.isfinite(v) and v > 0):
+            raise ScenarioError(name, f"must be a finite number > 0 [rad/s^2], got {v!r}")
+        checked.append(float(v))
+    return tuple(checked) if isinstance(value, (list, tuple)) else checked[0]

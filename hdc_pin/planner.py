@@ -38,14 +38,14 @@ from .mads import MadsOptions, MadsProgress, MadsResult, SearchState, minimize
 from .model import reach_bound
 from .options import PlannerOptions
 from .problem import Problem
-from .task import PlanningTask
-from .search import Counts, Ledger, SearchContext, SearchIdea, build_ideas
 from .rollout import Segment
+from .search import Counts, Ledger, SearchContext, SearchIdea, build_ideas
 from .search.compress import compress
 from .search.context import Point, point_key
 from .search.neighbourhood import neighbours
 from .search.polish import polish
 from .search.steer import NO_WAYPOINT, Steering, arc_of
+from .task import PlanningTask
 
 
 @dataclass(frozen=True, eq=False)
@@ -72,7 +72,7 @@ class PlanResult:
         mode: ``"slots"`` or ``"long"``: the planner that made the plan.
         arc: Joint arc of the plan: the sum of its durations (unit rate mode: rad).
         segment_count: Moving segments of the plan.
-        collision: The pair of bodies the plan comes too close with, if it does.
+        colliding_pair: The pair of bodies the plan comes too close with, if it does.
         blocked: Long mode: what rejected the steering's candidates in its last
             iterations (``{"limit wrist_3_joint": 12, "collision a-b": 3, "no_improvement": 40}``).
         steer_iterations: Long mode: steering iterations.
@@ -99,12 +99,36 @@ class PlanResult:
     mode: str = "slots"
     arc: float = 0.0
     segment_count: int = 0
-    collision: tuple[str, str] | None = None
+    colliding_pair: tuple[str, str] | None = None
     blocked: dict = field(default_factory=dict)
     steer_iterations: int = 0
     compression: dict | None = None
     slot_error: float | None = None
     fidelity_gap: float | None = None
+
+    def result_block(self, reason: str | None = None, **extra) -> dict:
+        """The planner's entries of a plan file's ``result`` block (docs/formats.md, "result").
+
+        Args:
+            reason: Why the goal was missed (:func:`explain`), if it was.
+            extra: Further entries (``source = "reach"``).
+        """
+        return {
+            "evaluations": self.evaluations,
+            "wall_time": self.wall_time,
+            "seed": self.seed,
+            "stop": self.stop,
+            "planner_error": self.error,
+            "counts": self.counts,
+            "mode": self.mode,
+            "arc": self.arc,
+            "segment_count": self.segment_count,
+            **({"compression": self.compression} if self.compression else {}),
+            **({"fidelity_gap": self.fidelity_gap} if self.fidelity_gap is not None else {}),
+            **({"blocked": self.blocked} if self.blocked else {}),
+            **({"reason": reason} if reason else {}),
+            **extra,
+        }
 
 
 class _MadsBlackbox:
@@ -198,7 +222,7 @@ def plan(
     deadline = None if options.max_time is None else ctx.start_time + options.max_time
     c0 = tuple(problem.initial_primitives)
     x0 = np.clip(np.asarray(problem.initial_durations, dtype=float), 0.0, problem.max_duration)
-    distance = float(np.linalg.norm(problem.goal - problem.integrator.com_world))
+    distance = float(np.linalg.norm(problem.goal - problem.rollout.com_world))
     if distance > reach_bound(problem.arm):
         # Provably out of reach from the fixed CoM: report the initial guess at once.
         ctx.evaluate(c0, x0)
@@ -209,7 +233,7 @@ def plan(
         slots = _plan_slots(ctx, c0, x0, deadline, stall=options.mode == "auto")
         if slots.reached or options.mode == "slots" or slots.stop in ("max_evaluations", "max_time"):
             return slots
-        if options.long_from_slots and math.isfinite(slots.error) and slots.violation == 0.0 and slots.collision is None:
+        if options.long_from_slots and math.isfinite(slots.error) and slots.violation == 0.0 and slots.colliding_pair is None:
             prefix = tuple(Segment(p, t) for p, t in zip(slots.primitives, slots.durations) if p != 0 and t > 0.0)
     return _plan_long(ctx, prefix, deadline, slots)
 
@@ -295,7 +319,7 @@ def _result(
         mode=mode,
         arc=arc,
         segment_count=sum(1 for p, t in zip(c, x) if p != 0 and t > 0),
-        collision=None if best.collision is None else best.collision[1].pair,
+        colliding_pair=None if best.first_collision is None else best.first_collision[1].pair,
         fidelity_gap=gap,
         **(extras or {}),
     )
@@ -377,14 +401,14 @@ def _first_fault(ctx: SearchContext, segments: list[Segment]) -> int | None:
     primitive, limits, or misses the goal at the end), or None if it passes."""
     key = point_key([s.primitive for s in segments], [s.duration for s in segments])
     e = ctx.answer(key)  # the task's own rollout, from the start
-    if e.collision is not None:
+    if e.first_collision is not None:
         ends = np.cumsum([s.duration for s in segments])
-        return int(np.searchsorted(ends, e.collision[0]))
+        return int(np.searchsorted(ends, e.first_collision[0]))
     if e.singular is not None or not ctx.feasible(e):
         phi = ctx.problem.start
         for k, seg in enumerate(segments):  # the first segment whose dense rollout fails, one after the other
             try:
-                path = ctx.problem.integrator.trajectory([seg], start=phi)
+                path = ctx.problem.rollout.trajectory([seg], start=phi)
             except SingularPrimitive:
                 return k
             if path.margin < ctx.options.limit_margin:
@@ -401,13 +425,13 @@ def explain(result: PlanResult, problem: Problem) -> str:
     if result.reached:
         return ""
     if result.stop == "unreachable":
-        distance = float(np.linalg.norm(problem.goal - problem.integrator.com_world))
+        distance = float(np.linalg.norm(problem.goal - problem.rollout.com_world))
         return (
             f"the goal is {distance:.3f} m from the system's fixed centre of mass, farther than the arm can reach "
             f"({reach_bound(problem.arm):.3f} m)"
         )
-    if result.collision is not None:
-        return f"the best path comes closer than the collision margin between {result.collision[0]} and {result.collision[1]}"
+    if result.colliding_pair is not None:
+        return f"the best path comes closer than the collision margin between {result.colliding_pair[0]} and {result.colliding_pair[1]}"
     reasons = {
         "max_evaluations": f"the budget of {result.evaluations} evaluations was spent",
         "max_time": f"the time limit (planner.max_time) was reached after {result.wall_time:.1f} s",

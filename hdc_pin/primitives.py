@@ -43,7 +43,6 @@ from .model import FloatingArm
 from .momentum import compute_base_and_coupling_inertia
 from .options import RATE_MODES
 
-
 #: ``|n|`` below this fraction of ``(max |H^a|)^m_b`` counts as singular
 #: (relative rounding of the minors is ~1e-15; 1e-12 leaves a wide margin).
 SINGULAR_RELATIVE_TOLERANCE = 1e-12

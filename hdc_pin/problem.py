@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import copy
 import math
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -35,6 +36,7 @@ from .rollout.base import SMOOTH_PEAK_RATE
 from .rollout.fidelity import fast_options
 from .scenario import load_task
 from .task import PlanningTask
+from .timing.limits import acceleration_limits, require_velocity_limits
 
 #: Largest joint motion one segment may make [rad]: ``planner.max_duration`` times the
 #: rollout's joint speed. It bounds the nodes of one curve scan (``arc / planner.step``).
@@ -55,7 +57,7 @@ class Evaluation:
         end_effector: (3,) final end-effector position, world frame [m].
         joints: (n,) final joint values [rad].
         singular: The primitive that became singular on the way, else None.
-        collision: ``(time [s], closest pair)`` where the path first comes
+        first_collision: ``(time [s], closest pair)`` where the path first comes
             closer than the collision margin, if it was checked
             (:meth:`Problem.first_collision`) and found; else None.
     """
@@ -66,12 +68,12 @@ class Evaluation:
     end_effector: np.ndarray
     joints: np.ndarray
     singular: int | None
-    collision: tuple[float, Clearance] | None = None
+    first_collision: tuple[float, Clearance] | None = None
 
     @property
     def feasible(self) -> bool:
         """Within joint limits all along, no singular primitive, no collision found."""
-        return self.violation == 0.0 and self.singular is None and self.collision is None
+        return self.violation == 0.0 and self.singular is None and self.first_collision is None
 
 
 def parse_segments(text: str) -> list[Segment]:
@@ -154,6 +156,13 @@ def _collision_checker(task: PlanningTask, arm: FloatingArm, start: np.ndarray) 
     return checker, disabled
 
 
+#: Methods of earlier versions that moved out of :class:`Problem`, and where to.
+_MOVED = {
+    "write_plan": "hdc_pin.write_plan(problem, out, primitives, durations, result)",
+    "plan_document": "hdc_pin.planfile.write.plan_document(problem, out, primitives, durations)",
+}
+
+
 class Problem:
     """A reactionless planning problem: a task with its model, rollout and collision checker built.
 
@@ -164,13 +173,14 @@ class Problem:
     Attributes:
         task: The task (plain data; pickles).
         arm: The floating arm.
-        integrator: The rollout backend (``task.rollout.backend``) from the start.
-        collision: The collision checker, or None if the model has no checked pair.
+        rollout: The rollout backend (``task.rollout.backend``) from the start, at the task's
+            own fidelity (:meth:`rollout_for` gives the fast one).
+        collision_checker: The collision checker, or None if the model has no checked pair.
         disabled_collision_pairs: Link pairs never checked (the SRDF's).
         start: (n,) start joints [rad].
         goal: (3,) goal position, world frame [m].
         tolerance: Goal tolerance [m].
-        segments: h, the number of slots.
+        slots: h, the number of slots of the search space ``(P, T)``.
         primitive_count: z, the number of primitives of the arm.
         allowed_primitives: Signed codes the planner may use (0 included).
         max_duration: Upper bound of each duration [s].
@@ -192,13 +202,13 @@ class Problem:
         if rollout.rate_mode == "paper" and len(rollout.xi) != arm.m_b + 1:
             raise ScenarioError("planner.xi", f"paper rate mode needs xi with {arm.m_b + 1} entries")
         check_free_axes_stay_still(arm)
-        self.collision, self.disabled_collision_pairs = _collision_checker(task, arm, self.start)
-        self.integrator: RolloutBackend = make_rollout(arm, self.start, rollout)
+        self.collision_checker, self.disabled_collision_pairs = _collision_checker(task, arm, self.start)
+        self.rollout: RolloutBackend = make_rollout(arm, self.start, rollout)
         self._fast_rollouts: dict[float, RolloutBackend] = {}  # by goal tolerance; shared by with_goal copies
         self.goal = self._goal_position(task)
         self.tolerance = task.goal.tolerance
-        self.segments = space.segments
-        self.primitive_count = z = len(self.integrator.primitives)
+        self.slots = space.segments
+        self.primitive_count = z = len(self.rollout.primitives)
         chosen = space.primitives or tuple(range(1, z + 1))
         bad = [i for i in chosen if i > z]
         if bad:
@@ -215,8 +225,6 @@ class Problem:
     @staticmethod
     def _rate_limits(task: PlanningTask, arm: FloatingArm) -> tuple[np.ndarray, np.ndarray] | None:
         """The joint rate limits of ``time_scaling = "limits"`` (checked always, needed then)."""
-        from .rate_limits import acceleration_limits, require_velocity_limits
-
         accelerations = acceleration_limits(task.robot.max_acceleration, arm.joint_names, "robot.max_acceleration")
         if task.rollout.time_scaling != "limits":
             return None
@@ -247,14 +255,14 @@ class Problem:
     def _goal_position(self, task: PlanningTask) -> np.ndarray:
         if task.goal.position is not None:
             return np.asarray(task.goal.position, dtype=float)
-        return self.integrator.ee_start_world + np.asarray(task.goal.offset, dtype=float)
+        return self.rollout.ee_start_world + np.asarray(task.goal.offset, dtype=float)
 
     def rollout_for(self, fidelity: str = "fine") -> RolloutBackend:
-        """The rollout of a fidelity: ``"fine"`` is :attr:`integrator` (the task's options);
+        """The rollout of a fidelity: ``"fine"`` is :attr:`rollout` (the task's options);
         ``"fast"`` integrates with :func:`~hdc_pin.rollout.fidelity.fast_options` for this goal
         tolerance and interpolates its dense samples (built once, shared with :meth:`with_goal`)."""
         if fidelity == "fine":
-            return self.integrator
+            return self.rollout
         if fidelity != "fast":
             raise ValueError(f"fidelity must be 'fine' or 'fast', got {fidelity!r}")
         fast = self._fast_rollouts.get(self.tolerance)
@@ -266,7 +274,32 @@ class Problem:
     @property
     def primitives(self) -> tuple[Primitive, ...]:
         """The arm's primitives, numbered from 1."""
-        return self.integrator.primitives
+        return self.rollout.primitives
+
+    # -- names of earlier versions ---------------------------------------------------------
+
+    @property
+    def integrator(self) -> RolloutBackend:
+        """Deprecated name of :attr:`rollout`."""
+        warnings.warn("Problem.integrator is now Problem.rollout", DeprecationWarning, stacklevel=2)
+        return self.rollout
+
+    @property
+    def segments(self) -> int:
+        """Deprecated name of :attr:`slots` (h, a number, unlike :meth:`to_segments`)."""
+        warnings.warn("Problem.segments is now Problem.slots", DeprecationWarning, stacklevel=2)
+        return self.slots
+
+    @property
+    def collision(self) -> CollisionChecker | None:
+        """Deprecated name of :attr:`collision_checker`."""
+        warnings.warn("Problem.collision is now Problem.collision_checker", DeprecationWarning, stacklevel=2)
+        return self.collision_checker
+
+    def __getattr__(self, name: str):
+        if name in _MOVED:
+            raise AttributeError(f"Problem.{name} moved: use {_MOVED[name]} (a problem writes no files)")
+        raise AttributeError(f"'Problem' object has no attribute {name!r}")
 
     def _check_cost(self, speed: float) -> None:
         """Refuse a search space whose longest paths would exceed the documented bounds.
@@ -282,11 +315,11 @@ class Problem:
                 "planner.max_duration",
                 f"{self.max_duration:g} s lets one segment move a joint {arc:g} rad, more than {MAX_SEGMENT_ARC:g} rad",
             )
-        samples = self.dense_samples_bound([self.max_duration] * self.segments)
+        samples = self.dense_samples_bound([self.max_duration] * self.slots)
         if samples > MAX_TRAJECTORY_SAMPLES:
             raise ScenarioError(
                 "planner.segments",
-                f"{self.segments} segments of up to {self.max_duration:g} s at planner.sample_spacing = "
+                f"{self.slots} segments of up to {self.max_duration:g} s at planner.sample_spacing = "
                 f"{self.task.rollout.sample_spacing:g} rad could make more than {MAX_TRAJECTORY_SAMPLES} trajectory "
                 "samples; lower planner.segments or planner.max_duration, or raise planner.sample_spacing",
             )
@@ -327,7 +360,7 @@ class Problem:
 
     def _initial_guess(self) -> tuple[tuple[int, ...], tuple[float, ...]]:
         space = self.task.space
-        h = self.segments
+        h = self.slots
         P = space.initial_primitives or (0,) * h
         T = space.initial_durations or (min(8.0, self.max_duration),) * h
         for key, value in (("planner.initial_primitives", P), ("planner.initial_durations", T)):
@@ -363,7 +396,7 @@ class Problem:
     @property
     def avoids_collisions(self) -> bool:
         """The planner checks collisions: the model has checked pairs and ``planner.avoid_collisions``."""
-        return self.collision is not None and self.task.collision.avoid_collisions
+        return self.collision_checker is not None and self.task.collision.avoid_collisions
 
     def first_collision(
         self, primitives: Sequence[int], durations: Sequence[float], fidelity: str = "fine"
@@ -384,33 +417,17 @@ class Problem:
         segments = self.to_segments(primitives, durations)
         margin = self.task.collision.collision_margin
         times, joints = self.rollout_for(fidelity).joint_path(segments)
-        k = self.collision.first_colliding_sample(joints, margin)
+        k = self.collision_checker.first_colliding_sample(joints, margin)
         if k is None:
             return None
-        return float(times[k]), self.collision.clearance(self.arm.configuration(joints[k]), below=margin)
+        return float(times[k]), self.collision_checker.clearance(self.arm.configuration(joints[k]), below=margin)
 
     def collides(self, joints: np.ndarray) -> bool:
         """True if joint values ``joints`` (n,) bring two checked bodies closer than the margin."""
         if not self.avoids_collisions:
             return False
-        return self.collision.collides(self.arm.configuration(joints), self.task.collision.collision_margin)
+        return self.collision_checker.collides(self.arm.configuration(joints), self.task.collision.collision_margin)
 
     def trajectory(self, primitives: Sequence[int], durations: Sequence[float]) -> Trajectory:
         """Dense samples of ``(P, T)`` for the plan file."""
-        return self.integrator.trajectory(self.to_segments(primitives, durations))
-
-    def plan_document(
-        self, out: str | Path, primitives: Sequence[int], durations: Sequence[float], urdf_path: Path | None = None
-    ) -> tuple[dict, Trajectory]:
-        """The plan document of ``(P, T)`` for a plan file at ``out`` (see :func:`hdc_pin.plan_output.plan_document`)."""
-        from .plan_output import plan_document, plan_urdf_path
-
-        return plan_document(self, out, primitives, durations, urdf_path or plan_urdf_path(self, out))
-
-    def write_plan(
-        self, out: str | Path, primitives: Sequence[int], durations: Sequence[float], result: dict | None = None
-    ) -> tuple[dict, dict]:
-        """Write the plan file of ``(P, T)`` (see :func:`hdc_pin.plan_output.write_problem_plan`)."""
-        from .plan_output import write_problem_plan
-
-        return write_problem_plan(self, out, primitives, durations, result)
+        return self.rollout.trajectory(self.to_segments(primitives, durations))

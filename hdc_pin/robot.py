@@ -18,7 +18,7 @@ from pathlib import Path
 from .compose import compose_satellite_xml, example_robot_srdf, example_robot_urdf
 from .exceptions import ModelError, ScenarioError
 from .model import FloatingArm, load_floating_arm
-from .options import check_number, check_vector
+from .options import check_max_acceleration, check_number, check_vector
 
 
 @dataclass(frozen=True)
@@ -74,7 +74,7 @@ class RobotSpec:
             example-robot-data's own for ``arm``, else none).
         max_acceleration: Joint acceleration limit [rad/s^2]: one for every planned
             joint, one per planned joint, or None (the default of
-            :data:`hdc_pin.rate_limits.DEFAULT_MAX_ACCELERATION`).
+            :data:`hdc_pin.timing.limits.DEFAULT_MAX_ACCELERATION`).
     """
 
     end_effector: str
@@ -109,8 +109,6 @@ class RobotSpec:
                     raise ScenarioError("robot.joint_limits_deg", f"pair {i} must be finite numbers with lower < upper: {lo}, {hi}")
             object.__setattr__(self, "joint_limits", pairs)
         if self.max_acceleration is not None:
-            from .rate_limits import check_max_acceleration
-
             object.__setattr__(self, "max_acceleration", check_max_acceleration("robot.max_acceleration", self.max_acceleration))
 
     @property

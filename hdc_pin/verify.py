@@ -21,7 +21,7 @@ kind. From the plan's samples alone (joints, joint velocities, times) it
    the plan's samples and the goal, the CoM drift, the joint-limit margin and
    the smallest distance between non-adjacent collision bodies (coal),
 5. measures the largest joint velocity and acceleration against the limits
-   (:func:`hdc_pin.rate_limits.rate_limit_report`),
+   (:func:`rate_limit_report`),
 6. cross-checks the plan's own records against the replay and the model
    (``record_mismatches``): its segments (primitive numbers, the joints that
    move and the time each segment spans), its recorded end effector, base
@@ -41,11 +41,12 @@ import numpy as np
 import pinocchio as pin
 
 from .collision import CollisionChecker
-from .model import FloatingArm, load_floating_arm
+from .model import FloatingArm
 from .momentum import solve_base_twist
-from .planfile import Plan
+from .planfile.format import Plan
+from .planfile.read import arm_of_plan, recorded_acceleration_limits
 from .primitives import enumerate_primitives
-from .rate_limits import rate_limit_report
+from .timing.limits import RATE_LIMIT_TOLERANCE, limit_ratio, sample_accelerations, urdf_velocity_limits, within
 
 _GAUSS = (0.5 - math.sqrt(3) / 6, 0.5 + math.sqrt(3) / 6)
 _MAGNUS = math.sqrt(3) / 12
@@ -74,20 +75,6 @@ class Replay:
     com_drift: np.ndarray
     base_angular_velocity_max: float
     report: dict
-
-
-def arm_of_plan(plan: Plan) -> FloatingArm:
-    """The floating arm a plan was made on (from its URDF, joints and limits)."""
-    limits = None if plan.joint_limits is None else [tuple(row) for row in plan.joint_limits]
-    return load_floating_arm(
-        plan.urdf_path,
-        plan.end_effector,
-        plan.controlled_axes,
-        joints=plan.joints,
-        joint_limits=limits,
-        locked_values=plan.locked_joints,
-        limits_key="robot.joint_limits",
-    )
 
 
 def _hermite(p0: np.ndarray, p1: np.ndarray, v0: np.ndarray, v1: np.ndarray, dt: float, s: float):
@@ -168,7 +155,7 @@ def replay_plan(plan: Plan, substeps: int = 1, collision_checks: int | None = No
         [rad], ``goal_reached`` (error to goal <= tolerance),
         ``collision_distance_min`` [m] with its ``collision_pair`` over the pairs of
         :class:`~hdc_pin.collision.CollisionChecker` (None without collision geometry),
-        the joint rate figures of :func:`hdc_pin.rate_limits.rate_limit_report`
+        the joint rate figures of :func:`hdc_pin.verify.rate_limit_report`
         (``rate_limits_held`` among them), ``record_mismatches`` (:func:`record_mismatches`) and ``non_finite`` (the keys
         whose figures were not finite and are None in the report).
     """
@@ -378,3 +365,47 @@ def record_mismatches(plan: Plan, arm: FloatingArm, report: dict) -> list[str]:
                 f"goal (tolerance {plan.tolerance:g} m) with a joint-limit violation of {report['joint_limit_violation']:.3g} rad"
             )
     return out
+
+
+def rate_limit_report(plan: Plan, arm: FloatingArm) -> dict:
+    """The verify report's joint velocity and acceleration figures of a plan's samples.
+
+    Velocities are the recorded ``trajectory.joint_velocities``; accelerations
+    the recorded ``trajectory.joint_accelerations`` (if any) together with the
+    finite differences of the velocities between samples
+    (:func:`sample_accelerations`), so a recorded value cannot hide what the
+    velocities do. Velocity limits are the plan URDF's, acceleration limits the
+    plan's ``robot.acceleration_limits``.
+
+    Returns:
+        ``joint_velocity_max`` and ``joint_acceleration_max`` (n,) [rad/s, rad/s^2],
+        ``joint_velocity_limits`` (n,) (None where the URDF gives none),
+        ``joint_acceleration_limits`` (n,) or None, the largest ratios
+        ``joint_velocity_limit_ratio`` / ``joint_acceleration_limit_ratio``
+        (None without limits), ``joint_velocity_jumps`` (zero-time velocity
+        changes: an unbounded acceleration), ``rate_limit_tolerance``,
+        ``rate_limits_held``: every ratio within ``1 + RATE_LIMIT_TOLERANCE`` and,
+        with acceleration limits, no velocity jump; and ``rate_limits_claimed``:
+        the plan is timed under limits (it records ``robot.acceleration_limits``),
+        so ``verify`` fails it when they are not held.
+    """
+    v_lim = urdf_velocity_limits(arm)
+    a_lim = recorded_acceleration_limits(plan)
+    differences, jumps = sample_accelerations(plan.time, plan.joint_velocities)
+    accelerations = differences if plan.joint_accelerations is None else np.vstack([differences, plan.joint_accelerations])
+    a_max = np.abs(accelerations).max(axis=0) if accelerations.size else np.zeros(len(plan.joints))
+    v_ratio = limit_ratio(plan.joint_velocities, v_lim)
+    a_ratio = None if a_lim is None else limit_ratio(a_max, a_lim)
+    held = within(v_ratio) and (a_lim is None or (within(a_ratio) and jumps == 0))
+    return {
+        "joint_velocity_max": np.abs(plan.joint_velocities).max(axis=0).tolist(),
+        "joint_velocity_limits": [None if not math.isfinite(v) else float(v) for v in v_lim],
+        "joint_velocity_limit_ratio": v_ratio,
+        "joint_acceleration_max": a_max.tolist(),
+        "joint_acceleration_limits": None if a_lim is None else a_lim.tolist(),
+        "joint_acceleration_limit_ratio": a_ratio,
+        "joint_velocity_jumps": jumps,
+        "rate_limit_tolerance": RATE_LIMIT_TOLERANCE,
+        "rate_limits_held": held,
+        "rate_limits_claimed": a_lim is not None,
+    }

@@ -69,19 +69,19 @@ def main(out_dir: Path) -> int:
     problem = hdc_pin.Problem(task)
     print(f"{problem.arm.n} joints ({', '.join(problem.arm.joint_names)}), {problem.primitive_count} primitives")
     sim = out_dir / "simulated.json"
-    problem.write_plan(sim, [1, -7, 12, 0], [0.3, 0.4, 0.3, 1.0])
+    hdc_pin.write_plan(problem, sim, [1, -7, 12, 0], [0.3, 0.4, 0.3, 1.0])
     report = hdc_pin.replay_plan(hdc_pin.load_plan(sim)).report
     print(f"simulated 3 segments: attitude deviation {max(report['attitude_deviation_max_per_axis']):.2e} rad (max over x, y, z)")
     reached = True
     for name, offset in (("plan.json", (0.10, 0.0, 0.0)), ("plan_15cm.json", (0.15, 0.0, 0.0))):
-        goal = problem.with_goal(problem.integrator.ee_start_world + offset)  # same model, another goal
+        goal = problem.with_goal(problem.rollout.ee_start_world + offset)  # same model, another goal
         result = hdc_pin.plan(goal)
         print(
             f"plan to a {100 * offset[0]:.0f} cm offset: {result.status}, error {result.error:.2e} m, "
             f"{result.evaluations} evaluations, {result.wall_time:.1f} s"
         )
         summary = {"evaluations": result.evaluations, "wall_time": result.wall_time, "seed": result.seed}
-        goal.write_plan(out_dir / name, result.primitives, result.durations, summary)
+        hdc_pin.write_plan(goal, out_dir / name, result.primitives, result.durations, summary)
         reached = reached and result.reached
     return 0 if reached else 1
 

@@ -9,21 +9,21 @@ import sys
 from pathlib import Path
 
 import hdc_pin
-from hdc_pin.figures import write_figures
+from hdc_pin.present.figures import write_figures
 
 ROOT = Path(__file__).resolve().parent.parent
 
 
 def main(out_dir: Path) -> int:
     problem = hdc_pin.Problem.from_scenario(ROOT / "scenarios" / "paper_planar3.toml")
-    print(f"{problem.primitive_count} primitives, h = {problem.segments} slots, goal {problem.goal} m")
+    print(f"{problem.primitive_count} primitives, h = {problem.slots} slots, goal {problem.goal} m")
     result = hdc_pin.plan(problem, seed=0)
     print(f"{result.status}: error {result.error:.2e} m after {result.evaluations} evaluations, {result.wall_time:.3f} s")
     active = [(p, round(t, 4)) for p, t in zip(result.primitives, result.durations) if p]
     print(f"P, T = {active}")
 
     plan_path = out_dir / "plan.json"
-    problem.write_plan(plan_path, result.primitives, result.durations)
+    hdc_pin.write_plan(problem, plan_path, result.primitives, result.durations)
     report = hdc_pin.replay_plan(hdc_pin.load_plan(plan_path)).report  # independent replay
     print(
         f"verify: attitude deviation {report['attitude_deviation_max']:.2e} rad, "

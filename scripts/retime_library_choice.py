@@ -7,7 +7,7 @@ segment's own curve ``phi(s)`` (the rollout's samples, ``f = dphi/ds`` and
 
 - toppra (TOPP-RA): the time-optimal ``sdot(s)`` under the limits at every
   grid point, ``|f_i| sdot <= v_i`` and ``|Df f_i sdot^2 + f_i sddot| <= a_i``
-  (what hdc-pin uses, :func:`hdc_pin.retime.segment_law`);
+  (what hdc-pin uses, :func:`hdc_pin.timing.retime.segment_law`);
 - ruckig: a 1-DOF rest-to-rest profile of ``s`` (its jerk unbounded: an
   acceleration-limited profile) under *constant* bounds ``sdot <= V``,
   ``|sddot| <= A`` that imply the joint limits along the whole segment:
@@ -32,13 +32,13 @@ from pathlib import Path
 
 import numpy as np
 
-from hdc_pin.figures import rollout_options_of_plan
+import hdc_pin
 from hdc_pin.planfile import load_plan
+from hdc_pin.planfile.read import arm_of_plan, rollout_options_of_plan
 from hdc_pin.problem import Problem
-from hdc_pin.rate_limits import limit_ratio, require_velocity_limits
-from hdc_pin.retime import _grid_intervals, curvature_along, segment_law
 from hdc_pin.rollout import make_rollout
-from hdc_pin.verify import arm_of_plan
+from hdc_pin.timing.limits import limit_ratio, require_velocity_limits
+from hdc_pin.timing.retime import curvature_along, grid_intervals, segment_law
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ("paper_planar3", "paper_planar3_xi", "ur5_satellite", "panda_satellite", "kinova_satellite")
@@ -49,7 +49,7 @@ def ruckig_segment(rollout, phi, seg, v_lim, a_lim, spacing):
     from ruckig import InputParameter, Result, Ruckig, Trajectory
 
     T = seg.duration
-    tau = np.linspace(0.0, T, _grid_intervals(1.0, T, spacing) + 1)
+    tau = np.linspace(0.0, T, grid_intervals(1.0, T, spacing) + 1)
     joints, f = rollout.curve_samples(phi, seg.primitive, tau)
     g = curvature_along(rollout, joints, f, seg.primitive)
     tic = time.perf_counter()
@@ -78,7 +78,7 @@ def measure(name: str, a_max: float, folder: Path) -> dict:
 
     result = plan(problem)
     path = folder / f"{name}.json"
-    problem.write_plan(path, result.primitives, result.durations)
+    hdc_pin.write_plan(problem, path, result.primitives, result.durations)
     p = load_plan(path)
     arm = arm_of_plan(p)
     rollout = make_rollout(arm, p.start, rollout_options_of_plan(p))

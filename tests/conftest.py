@@ -108,3 +108,24 @@ def scenario_variant(tmp_path: Path, source: Path, **replace: str) -> Path:
     path = tmp_path / "scenario.toml"
     path.write_text(text)
     return path
+
+
+def snapshot(folder: Path) -> dict:
+    """Every file and folder under ``folder`` with its bytes: what a refused command must leave as it was."""
+    return {str(p.relative_to(folder)): p.read_bytes() if p.is_file() else None for p in sorted(folder.rglob("*"))}
+
+
+def exit_2(capfd, argv: list[str], message: str, folder: Path | None = None) -> str:
+    """``hdc-pin`` ``main(argv)`` exits 2 with one line naming the problem, and ``folder`` is left as it was."""
+    from hdc_pin.cli import main
+
+    before = snapshot(folder) if folder is not None else None
+    capfd.readouterr()
+    assert main([str(a) for a in argv]) == 2
+    captured = capfd.readouterr()  # file-descriptor level: C++ output (urdfdom) would show here
+    err = captured.err
+    assert err.count("\n") == 1 and err.startswith("hdc-pin: error: ") and "Traceback" not in err, err
+    assert message in err, err
+    if folder is not None:
+        assert snapshot(folder) == before
+    return err

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import PAPER_SCENARIO, PAPER_START
 from scipy.integrate import solve_ivp
 
 from hdc_pin.exceptions import OptionError, SingularPrimitive
@@ -16,8 +17,6 @@ from hdc_pin.planner import plan
 from hdc_pin.primitives import primitive_rate
 from hdc_pin.problem import Problem
 from hdc_pin.rollout import CompiledIntegrator, Segment, available_backends, compiled_available, make_rollout, resolve_backend
-
-from conftest import PAPER_SCENARIO, PAPER_START
 
 needs_compiled = pytest.mark.skipif(not compiled_available(), reason="the compiled backend was not built")
 

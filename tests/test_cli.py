@@ -6,10 +6,9 @@ import json
 from pathlib import Path
 
 import pytest
+from conftest import PAPER_SCENARIO, PLANAR_URDF, scenario_variant
 
 from hdc_pin.cli import main
-
-from conftest import PAPER_SCENARIO, PLANAR_URDF, scenario_variant
 
 SEGMENTS = "1:1.2,-2:0.9,3:1.5,0:2"
 

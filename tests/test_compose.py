@@ -8,13 +8,12 @@ import math
 import numpy as np
 import pinocchio as pin
 import pytest
+from conftest import ROOT, scenario_variant
 
 from hdc_pin.cli import main
 from hdc_pin.compose import check_urdf, compose_satellite_xml, example_robot_urdf, mount_arm_on_box
 from hdc_pin.exceptions import ModelError, ScenarioError
 from hdc_pin.problem import Problem
-
-from conftest import ROOT, scenario_variant
 
 UR5_SCENARIO = ROOT / "scenarios" / "ur5_satellite.toml"
 
@@ -100,7 +99,7 @@ def test_custom_urdf_with_world_root_continuous_joint_and_tool(tmp_path):
 def _path_clearance(problem: Problem, primitives, durations) -> float:
     """Smallest exact distance over the checked pairs at every dense sample of the path."""
     path = problem.trajectory(primitives, durations)
-    return min(problem.collision.clearance(problem.arm.configuration(j)).distance for j in path.joints)
+    return min(problem.collision_checker.clearance(problem.arm.configuration(j)).distance for j in path.joints)
 
 
 def test_collision_margin_binds_the_planner(tmp_path):
@@ -144,10 +143,10 @@ def test_srdf_pairs_are_not_checked(tmp_path, capsys):
     from hdc_pin.collision import CollisionChecker
 
     def links(problem):
-        return {frozenset(n.rsplit("_", 1)[0] for n in pair) for pair in problem.collision.pair_names}
+        return {frozenset(n.rsplit("_", 1)[0] for n in pair) for pair in problem.collision_checker.pair_names}
 
     default = Problem.from_scenario(UR5_SCENARIO)
-    assert len(CollisionChecker(default.arm).pair_names) - len(default.collision.pair_names) == 4
+    assert len(CollisionChecker(default.arm).pair_names) - len(default.collision_checker.pair_names) == 4
     assert frozenset(("forearm_link", "wrist_2_link")) not in links(default)
     assert frozenset(("satellite", "upper_arm_link")) in links(default)
     srdf = tmp_path / "mine.srdf"
@@ -161,7 +160,7 @@ def test_srdf_pairs_are_not_checked(tmp_path, capsys):
     assert json.loads(out.read_text())["robot"]["disabled_collision_pairs"] == [["satellite", "upper_arm_link"]]
     capsys.readouterr()
     assert main(["verify", str(out)]) == 0
-    assert json.loads(capsys.readouterr().out)["collision_pairs_checked"] == len(mine.collision.pair_names)
+    assert json.loads(capsys.readouterr().out)["collision_pairs_checked"] == len(mine.collision_checker.pair_names)
 
 
 def test_unreadable_srdf_exit_2(tmp_path, capsys):

@@ -17,16 +17,23 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from conftest import ROOT, exit_2
 
 from hdc_pin.cli import main
-from hdc_pin.export import FORMATS, base_track_path, read_csv, read_json, read_ros2, samples_of_plan, time_from_start, yaml_float
 from hdc_pin.planfile import load_plan
-from hdc_pin.rate_limits import RATE_LIMIT_TOLERANCE, recorded_acceleration_limits, urdf_velocity_limits
-from hdc_pin.verify import arm_of_plan, replay_plan
-
-from conftest import ROOT
-
-from test_hardening import _exit_2
+from hdc_pin.planfile.read import arm_of_plan, recorded_acceleration_limits
+from hdc_pin.timing.export import (
+    FORMATS,
+    base_track_path,
+    read_csv,
+    read_json,
+    read_ros2,
+    samples_of_plan,
+    time_from_start,
+    yaml_float,
+)
+from hdc_pin.timing.limits import RATE_LIMIT_TOLERANCE, urdf_velocity_limits
+from hdc_pin.verify import replay_plan
 
 SCENARIOS = ("paper_planar3", "paper_planar3_xi", "ur5_satellite", "panda_satellite", "kinova_satellite")
 #: ROS 2 stores time_from_start in whole nanoseconds.
@@ -127,18 +134,18 @@ def test_yaml_numbers_and_times():
 def test_export_bad_inputs(tmp_path, capfd, planar_plan):
     out = tmp_path / "out"
     out.mkdir()
-    _exit_2(capfd, ["export", tmp_path / "missing.json", "--format", "csv", "--out", out / "t.csv"], "plan file not found", out)
-    _exit_2(capfd, ["export", planar_plan, "--format", "xml", "--out", out / "t.xml"], "--format: unknown format 'xml'", out)
-    _exit_2(capfd, ["export", planar_plan, "--format", "csv", "--out", out / "t.csv"], "not timed under joint limits; run 'hdc-pin retime'", out)
+    exit_2(capfd, ["export", tmp_path / "missing.json", "--format", "csv", "--out", out / "t.csv"], "plan file not found", out)
+    exit_2(capfd, ["export", planar_plan, "--format", "xml", "--out", out / "t.xml"], "--format: unknown format 'xml'", out)
+    exit_2(capfd, ["export", planar_plan, "--format", "csv", "--out", out / "t.csv"], "not timed under joint limits; run 'hdc-pin retime'", out)
     timed = out / "timed.json"
     assert main(["retime", str(planar_plan), "--out", str(timed)]) == 0
     for fmt in FORMATS:
-        _exit_2(capfd, ["export", timed, "--format", fmt, "--out", timed], "is an input file (the plan file)", out)
-        _exit_2(capfd, ["export", timed, "--format", fmt, "--out", out], "is a folder", out)
+        exit_2(capfd, ["export", timed, "--format", fmt, "--out", timed], "is an input file (the plan file)", out)
+        exit_2(capfd, ["export", timed, "--format", fmt, "--out", out], "is a folder", out)
     (out / "t.base.yaml").mkdir()  # the base track's name is taken: nothing at all is written
-    _exit_2(capfd, ["export", timed, "--format", "ros2", "--out", out / "t.yaml"], "t.base.yaml: is a folder", out)
+    exit_2(capfd, ["export", timed, "--format", "ros2", "--out", out / "t.yaml"], "t.base.yaml: is a folder", out)
     doc = json.loads(timed.read_text())
     doc["trajectory"]["joint_accelerations"][3][0] = float("nan")
     bad = out / "bad.json"
     bad.write_text(json.dumps(doc))  # Python writes NaN: not strict JSON
-    _exit_2(capfd, ["export", bad, "--format", "csv", "--out", out / "t.csv"], "not strict JSON", out)
+    exit_2(capfd, ["export", bad, "--format", "csv", "--out", out / "t.csv"], "not strict JSON", out)

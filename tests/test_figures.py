@@ -10,24 +10,16 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import ROOT
 from PIL import Image
 
-from hdc_pin.exceptions import PlanFileError, SingularPrimitive
-from hdc_pin.figures import (
-    FIGURE_NAMES,
-    OutputError,
-    is_planar_motion,
-    primitive_color,
-    primitive_paths,
-    segment_spans,
-    write_figures,
-)
+from hdc_pin.exceptions import OutputError, PlanFileError, SingularPrimitive
+from hdc_pin.model import is_planar_arm
 from hdc_pin.planfile import load_plan
+from hdc_pin.planfile.read import arm_of_plan, segment_spans
+from hdc_pin.present.figures import FIGURE_NAMES, primitive_paths, write_figures
+from hdc_pin.present.style import primitive_color
 from hdc_pin.rollout import PathIntegrator
-from hdc_pin.verify import arm_of_plan
-
-from conftest import ROOT
-
 
 #: Smallest figure width [px]: readable labels at the default 150 dpi need at least this.
 MIN_WIDTH = 800
@@ -135,9 +127,12 @@ def test_segment_spans_follow_the_plan(planar_plan):
 
 
 def test_planar_detection(planar_plan, ur5_plan):
-    planar, spatial = load_plan(planar_plan), load_plan(ur5_plan)
-    assert is_planar_motion(np.vstack([planar.end_effector_path, planar.base_position]))
-    assert not is_planar_motion(np.vstack([spatial.end_effector_path, spatial.base_position]))
+    """The planar arm moves in its plane (one x-y panel); the UR5 does not."""
+    for path, planar in ((planar_plan, True), (ur5_plan, False)):
+        plan = load_plan(path)
+        assert is_planar_arm(arm_of_plan(plan), plan.start) is planar
+        if planar:  # and indeed its samples stay in one z plane
+            assert np.ptp(np.vstack([plan.end_effector_path, plan.base_position])[:, 2]) <= 1e-12
 
 
 def test_primitive_colours_are_distinct():
@@ -193,7 +188,8 @@ def test_malformed_rollout_block(planar_plan, tmp_path):
 def test_long_plan_figures_stay_readable(tmp_path):
     """A plan of 200 segments: bands without per-segment labels, a title that says how many."""
     from conftest import PAPER_SCENARIO, simulate_plan
-    from hdc_pin.figures import MAX_LABELLED_SEGMENTS, write_figures
+
+    from hdc_pin.present.figures import MAX_LABELLED_SEGMENTS, write_figures
 
     segments = ",".join(f"{(k % 3) + 1 if k % 2 else -((k % 3) + 1)}:0.3" for k in range(200))
     plan = simulate_plan(PAPER_SCENARIO, segments, tmp_path / "long.json")
@@ -201,7 +197,8 @@ def test_long_plan_figures_stay_readable(tmp_path):
     assert len(paths) == 4 and all(p.stat().st_size > 10_000 for p in paths)
     from matplotlib.figure import Figure
 
-    from hdc_pin.figures import MAX_MARKED_SWITCHES, draw_segment_bands, segment_spans
+    from hdc_pin.planfile.read import segment_spans
+    from hdc_pin.present.figures import MAX_MARKED_SWITCHES, draw_segment_bands
 
     spans = segment_spans(load_plan(plan))
     assert len(spans) == 200 > MAX_MARKED_SWITCHES > MAX_LABELLED_SEGMENTS

@@ -18,35 +18,16 @@ import warnings
 from pathlib import Path
 
 import pytest
+from conftest import PAPER_SCENARIO, PLANAR_URDF, ROOT, exit_2, scenario_variant, snapshot
 
+import hdc_pin
 from hdc_pin.cli import main
-
-from conftest import PAPER_SCENARIO, PLANAR_URDF, ROOT, scenario_variant
 
 UR5_SCENARIO = ROOT / "scenarios" / "ur5_satellite.toml"
 PLANAR_SEGMENTS = "1:1.2,-2:0.9,3:1.5,0:2"
 
 
 # -- helpers ---------------------------------------------------------------------------
-
-
-def _snapshot(folder: Path) -> dict:
-    """Every file and folder under ``folder`` with its bytes: what a refused command must leave as it was."""
-    return {str(p.relative_to(folder)): p.read_bytes() if p.is_file() else None for p in sorted(folder.rglob("*"))}
-
-
-def _exit_2(capfd, argv: list[str], message: str, folder: Path | None = None) -> str:
-    """``main(argv)`` exits 2 with one line naming the problem, and ``folder`` is left as it was."""
-    before = _snapshot(folder) if folder is not None else None
-    capfd.readouterr()
-    assert main([str(a) for a in argv]) == 2
-    captured = capfd.readouterr()  # file-descriptor level: C++ output (urdfdom) would show here
-    err = captured.err
-    assert err.count("\n") == 1 and err.startswith("hdc-pin: error: ") and "Traceback" not in err, err
-    assert message in err, err
-    if folder is not None:
-        assert _snapshot(folder) == before
-    return err
 
 
 def _strict_json(text: str):
@@ -163,8 +144,8 @@ def test_01_plan_never_overwrites_the_arm_urdf(tmp_path, capfd):
     other = tmp_path / "other"
     other.mkdir()
     scenario = _arm_scenario(other, "plan", urdf="plan.robot.urdf")
-    _exit_2(capfd, ["simulate", scenario, "--segments", "1:0.1", "--out", other / "plan.json"], "plan.robot.urdf: is an input file (robot.urdf)", other)
-    _exit_2(capfd, ["plan", scenario, "--out", other / "plan.json"], "is an input file (robot.urdf)", other)
+    exit_2(capfd, ["simulate", scenario, "--segments", "1:0.1", "--out", other / "plan.json"], "plan.robot.urdf: is an input file (robot.urdf)", other)
+    exit_2(capfd, ["plan", scenario, "--out", other / "plan.json"], "is an input file (robot.urdf)", other)
 
 
 def _non_finite_plans(source: Path, folder: Path) -> list[Path]:
@@ -205,7 +186,7 @@ def test_03_nan_link_mass_exits_2_naming_the_link(tmp_path, capfd):
     assert NAN_MASS != PLANAR_URDF.read_text()
     scenario = _planar_copy(tmp_path, NAN_MASS)
     for command in (["simulate", scenario, "--segments", PLANAR_SEGMENTS], ["plan", scenario]):
-        _exit_2(capfd, [*command, "--out", tmp_path / "plan.json"], "link 'link1' has mass nan kg", tmp_path)
+        exit_2(capfd, [*command, "--out", tmp_path / "plan.json"], "link 'link1' has mass nan kg", tmp_path)
 
 
 # -- Medium ------------------------------------------------------------------------------
@@ -237,17 +218,17 @@ def test_04_unwritable_out_exits_2_before_planning(tmp_path, capfd, no_planning,
     ]
     for out, message in cases:
         for command in (["plan", scenario], ["simulate", scenario, "--segments", "1:0.1"]):
-            _exit_2(capfd, [*command, "--out", out], message, tmp_path)  # no stray myarm.robot.urdf either
+            exit_2(capfd, [*command, "--out", out], message, tmp_path)  # no stray myarm.robot.urdf either
     # a missing parent folder is created, as documented
     assert main(["simulate", str(scenario), "--segments", "1:0.1", "--out", str(tmp_path / "new" / "deeper" / "p.json")]) == 0
     assert (tmp_path / "new" / "deeper" / "p.robot.urdf").is_file()
     # replay --html and figures --out-dir, checked before the work
     plans = planar_plan.parent
-    _exit_2(capfd, ["replay", planar_plan, "--html", folder], "is a folder, not a file", plans)
-    _exit_2(capfd, ["replay", planar_plan, "--html", read_only / "r.html"], "cannot write in the folder", plans)
-    _exit_2(capfd, ["replay", planar_plan, "--html", planar_plan], "is an input file (the plan file)", plans)
-    _exit_2(capfd, ["figures", planar_plan, "--out-dir", a_file], "a_file: is not a folder", plans)
-    _exit_2(capfd, ["figures", planar_plan, "--out-dir", read_only], "cannot write in the folder", plans)
+    exit_2(capfd, ["replay", planar_plan, "--html", folder], "is a folder, not a file", plans)
+    exit_2(capfd, ["replay", planar_plan, "--html", read_only / "r.html"], "cannot write in the folder", plans)
+    exit_2(capfd, ["replay", planar_plan, "--html", planar_plan], "is an input file (the plan file)", plans)
+    exit_2(capfd, ["figures", planar_plan, "--out-dir", a_file], "a_file: is not a folder", plans)
+    exit_2(capfd, ["figures", planar_plan, "--out-dir", read_only], "cannot write in the folder", plans)
 
 
 def test_05_out_naming_an_input_is_refused(tmp_path, capfd, no_planning):
@@ -255,7 +236,7 @@ def test_05_out_naming_an_input_is_refused(tmp_path, capfd, no_planning):
     scenario = _planar_copy(tmp_path)
     for out, what in ((scenario, "the scenario"), (tmp_path / "planar.urdf", "the URDF")):
         for command in (["plan", scenario], ["simulate", scenario, "--segments", PLANAR_SEGMENTS]):
-            _exit_2(capfd, [*command, "--out", out], f"is an input file ({what})", tmp_path)
+            exit_2(capfd, [*command, "--out", out], f"is an input file ({what})", tmp_path)
     arm = tmp_path / "arm"
     arm.mkdir()
     scenario = _arm_scenario(arm)
@@ -263,7 +244,7 @@ def test_05_out_naming_an_input_is_refused(tmp_path, capfd, no_planning):
     srdf.write_text('<robot name="my_arm"><disable_collisions link1="l1" link2="l3" reason="test"/></robot>')
     scenario.write_text(scenario.read_text().replace('end_effector = "tool"', 'end_effector = "tool"\nsrdf = "mine.srdf"'))
     for out, what in ((arm / "myarm.urdf", "robot.urdf"), (srdf, "the SRDF"), (scenario, "the scenario")):
-        _exit_2(capfd, ["plan", scenario, "--out", out], f"is an input file ({what})", arm)
+        exit_2(capfd, ["plan", scenario, "--out", out], f"is an input file ({what})", arm)
 
 
 def test_05_out_with_a_urdf_suffix_keeps_plan_and_urdf_apart(tmp_path, capsys):
@@ -278,7 +259,7 @@ def test_05_out_with_a_urdf_suffix_keeps_plan_and_urdf_apart(tmp_path, capsys):
 @pytest.mark.parametrize("flag", ["--max-attitude-deviation", "--max-position-error"])
 @pytest.mark.parametrize("value", ["nan", "inf", "-1e-3"])
 def test_06_verify_thresholds_are_finite_and_non_negative(planar_plan, capfd, flag, value):
-    _exit_2(capfd, ["verify", planar_plan, f"{flag}={value}"], f"{flag}: must be a finite number >= 0, got {float(value)}")
+    exit_2(capfd, ["verify", planar_plan, f"{flag}={value}"], f"{flag}: must be a finite number >= 0, got {float(value)}")
 
 
 def test_07_joints_moving_in_zero_time_are_refused(planar_plan, tmp_path, capfd):
@@ -287,13 +268,13 @@ def test_07_joints_moving_in_zero_time_are_refused(planar_plan, tmp_path, capfd)
 
     plan = _edited_plan(planar_plan, tmp_path, zero_times)
     for command in (["verify", plan], ["figures", plan, "--out-dir", tmp_path / "figures"], ["replay", plan, "--html", tmp_path / "r.html"]):
-        _exit_2(capfd, command, "trajectory.joints move in zero time between samples 1 and 2 (t = 0.0 s)", tmp_path)
+        exit_2(capfd, command, "trajectory.joints move in zero time between samples 1 and 2 (t = 0.0 s)", tmp_path)
 
 
 def test_08_planned_mimic_joint_exits_2(tmp_path, capfd):
     _write_arm(tmp_path / "myarm.urdf", mimic='<mimic joint="j1" multiplier="1"/>')
     scenario = _arm_scenario(tmp_path)
-    _exit_2(
+    exit_2(
         capfd,
         ["simulate", scenario, "--segments", "1:0.1", "--out", tmp_path / "p.json"],
         "joint 'j6' is coupled by <mimic> ('j6' follows 'j1')",
@@ -320,7 +301,7 @@ def test_09_bad_masses_and_axes_exit_2(tmp_path, capfd, edit, message):
     assert urdf.read_text() != text
     scenario = _arm_scenario(tmp_path)
     for command in (["simulate", scenario, "--segments", "1:0.1"], ["plan", scenario]):
-        _exit_2(capfd, [*command, "--out", tmp_path / "p.json"], message, tmp_path)
+        exit_2(capfd, [*command, "--out", tmp_path / "p.json"], message, tmp_path)
 
 
 @pytest.mark.parametrize(
@@ -336,14 +317,14 @@ def test_09_bad_masses_and_axes_exit_2(tmp_path, capfd, edit, message):
 def test_10_resource_bombs_in_the_scenario_exit_2(tmp_path, capfd, replace, message):
     scenario = scenario_variant(tmp_path, PAPER_SCENARIO, **replace)
     for command in (["plan", scenario], ["simulate", scenario, "--segments", "1:1"]):
-        _exit_2(capfd, [*command, "--out", tmp_path / "p.json"], message, tmp_path)
+        exit_2(capfd, [*command, "--out", tmp_path / "p.json"], message, tmp_path)
 
 
 def test_10_resource_bombs_on_the_command_line_exit_2(tmp_path, capfd, planar_plan):
     out = tmp_path / "p.json"
     for segments in ("1:1e9", "1:2000,2:2000", "1:1e308"):
-        _exit_2(capfd, ["simulate", PAPER_SCENARIO, "--segments", segments, "--out", out], "--segments: the durations (sum", tmp_path)
-    _exit_2(capfd, ["verify", planar_plan, "--substeps", "100000000"], "--substeps: must be <= 1000, got 100000000")
+        exit_2(capfd, ["simulate", PAPER_SCENARIO, "--segments", segments, "--out", out], "--segments: the durations (sum", tmp_path)
+    exit_2(capfd, ["verify", planar_plan, "--substeps", "100000000"], "--substeps: must be <= 1000, got 100000000")
     assert main(["simulate", str(PAPER_SCENARIO), "--segments", "1:1,2:1,3:1", "--out", str(out)]) == 0  # in bounds
 
 
@@ -366,7 +347,7 @@ def test_11_composition_uses_no_file_in_the_temp_dir(tmp_path, monkeypatch):
     for name in ("ur5_satellite.urdf", "ur5_satellite-0123456789abcdef.urdf", "ur5.urdf"):
         (cache / name).write_text(tampered)
     (cache / "ur5_satellite-truncated.urdf").write_text(tampered[:100])
-    before = _snapshot(temp)
+    before = snapshot(temp)
     monkeypatch.setattr(tempfile, "tempdir", str(temp))
     opened: list[str] = []
 
@@ -377,10 +358,10 @@ def test_11_composition_uses_no_file_in_the_temp_dir(tmp_path, monkeypatch):
 
     sys.addaudithook(audit)  # stays installed; it only records paths under this test's own cache folder
     problem = Problem.from_scenario(UR5_SCENARIO)
-    problem.write_plan(tmp_path / "plan.json", [1, -4], [0.3, 0.3])
+    hdc_pin.write_plan(problem, tmp_path / "plan.json", [1, -4], [0.3, 0.3])
     assert opened == []
     assert pin.computeTotalMass(problem.arm.model) == pytest.approx(500.0 + 20.9939, abs=1e-3)
-    assert _snapshot(temp) == before
+    assert snapshot(temp) == before
 
 
 # -- Low -------------------------------------------------------------------------------
@@ -389,16 +370,16 @@ def test_11_composition_uses_no_file_in_the_temp_dir(tmp_path, monkeypatch):
 def test_12_undecodable_or_deeply_nested_input_exits_2(tmp_path, capfd):
     bom = tmp_path / "bom.toml"
     bom.write_bytes(b"\xff\xfe[robot]\n")
-    _exit_2(capfd, ["simulate", bom, "--segments", "1:1", "--out", tmp_path / "p.json"], "bom.toml: not a UTF-8 text file", tmp_path)
+    exit_2(capfd, ["simulate", bom, "--segments", "1:1", "--out", tmp_path / "p.json"], "bom.toml: not a UTF-8 text file", tmp_path)
     deep = tmp_path / "deep.toml"
     deep.write_text("x = " + "[" * 100000 + "]" * 100000 + "\n")
-    _exit_2(capfd, ["plan", deep, "--out", tmp_path / "p.json"], "deep.toml: malformed TOML (nested too deeply)", tmp_path)
+    exit_2(capfd, ["plan", deep, "--out", tmp_path / "p.json"], "deep.toml: malformed TOML (nested too deeply)", tmp_path)
     nested = tmp_path / "nested.json"
     nested.write_text("[" * 100000 + "]" * 100000)
-    _exit_2(capfd, ["verify", nested], "nested.json: not a plan file: JSON nested too deeply", tmp_path)
+    exit_2(capfd, ["verify", nested], "nested.json: not a plan file: JSON nested too deeply", tmp_path)
     inner = tmp_path / "inner.json"
     inner.write_text('{"format": "hdc-pin-plan", "version": 1, "robot": ' + "[" * 100000 + "]" * 100000 + "}")
-    _exit_2(capfd, ["verify", inner], "inner.json: not a plan file: JSON nested too deeply", tmp_path)
+    exit_2(capfd, ["verify", inner], "inner.json: not a plan file: JSON nested too deeply", tmp_path)
 
 
 @pytest.mark.parametrize(
@@ -410,7 +391,7 @@ def test_13_huge_max_duration_names_planner_max_duration(tmp_path, capfd, value,
     scenario = scenario_variant(tmp_path, PAPER_SCENARIO, **{"max_duration = 6.0": f"max_duration = {value}"})
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # no numpy overflow warning on the way
-        _exit_2(capfd, ["plan", scenario, "--out", tmp_path / "p.json"], message, tmp_path)
+        exit_2(capfd, ["plan", scenario, "--out", tmp_path / "p.json"], message, tmp_path)
 
 
 def test_14_verify_cross_checks_the_plans_records(planar_plan, tmp_path, capfd):
@@ -450,7 +431,7 @@ def test_14_verify_cross_checks_the_plans_records(planar_plan, tmp_path, capfd):
     for tolerance in ("-1", "0", "1e999"):  # 1e999 is a JSON number that Python reads as infinity
         plan = _edited_plan(planar_plan, tmp_path, lambda d: d["goal"].update(tolerance="TOLERANCE"), "tolerance.json")
         plan.write_text(plan.read_text().replace('"TOLERANCE"', tolerance))
-        _exit_2(capfd, ["verify", plan], "goal.tolerance must be a finite number > 0")
+        exit_2(capfd, ["verify", plan], "goal.tolerance must be a finite number > 0")
 
 
 def test_15_closed_loop_names_the_link(tmp_path, capfd):
@@ -460,7 +441,7 @@ def test_15_closed_loop_names_the_link(tmp_path, capfd):
         '<axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>',
     )
     scenario = _planar_copy(tmp_path, loop)
-    _exit_2(
+    exit_2(
         capfd,
         ["simulate", scenario, "--segments", "1:1", "--out", tmp_path / "p.json"],
         "link 'link1' is the child of two joints ('joint1' and 'joint4'): a closed kinematic loop",
@@ -507,7 +488,7 @@ def test_16_docs_point_at_no_missing_file():
 def test_extra_plan_file_values_are_checked(planar_plan, tmp_path, capfd, edit, message):
     plan = _edited_plan(planar_plan, tmp_path, edit)
     for command in (["verify", plan], ["figures", plan, "--out-dir", tmp_path / "figures"]):
-        _exit_2(capfd, command, message, tmp_path)
+        exit_2(capfd, command, message, tmp_path)
 
 
 @pytest.mark.parametrize("token", ["NaN", "Infinity", "-Infinity"])
@@ -519,7 +500,7 @@ def test_extra_non_strict_json_plan_is_refused(planar_plan, tmp_path, capfd, tok
     plan = tmp_path / "nan.json"
     plan.write_text(_edited_plan(planar_plan, tmp_path, lambda d: None).read_text().replace(f'"tolerance": {old}', f'"tolerance": {token}'))
     assert token in plan.read_text()
-    _exit_2(capfd, ["verify", plan], f"not strict JSON: {token} is not a number")
+    exit_2(capfd, ["verify", plan], f"not strict JSON: {token} is not a number")
 
 
 @pytest.mark.parametrize("key", ["initial_primitives", "initial_durations"])
@@ -528,17 +509,17 @@ def test_extra_empty_initial_guess_is_refused(tmp_path, capfd, key):
     text = "\n".join(f"{key} = []" if line.startswith(f"{key} =") else line for line in scenario.read_text().splitlines())
     scenario.write_text(text + "\n")
     kind = "integers" if key == "initial_primitives" else "numbers"
-    _exit_2(capfd, ["plan", scenario, "--out", tmp_path / "p.json"], f"planner.{key}: must be a non-empty list of {kind}", tmp_path)
+    exit_2(capfd, ["plan", scenario, "--out", tmp_path / "p.json"], f"planner.{key}: must be a non-empty list of {kind}", tmp_path)
 
 
 def test_extra_simulate_names_the_flag(capfd, tmp_path):
     for segments, message in (("4:1.0", "--segments: item 1: primitive 4 out of range -3..3"), ("1:1,-9:1", "--segments: item 2: primitive -9 out of range -3..3")):
-        _exit_2(capfd, ["simulate", PAPER_SCENARIO, "--segments", segments, "--out", tmp_path / "p.json"], message, tmp_path)
+        exit_2(capfd, ["simulate", PAPER_SCENARIO, "--segments", segments, "--out", tmp_path / "p.json"], message, tmp_path)
 
 
 def test_extra_joint_limit_pairs_name_the_scenario_key(tmp_path, capfd):
     scenario = scenario_variant(tmp_path, PAPER_SCENARIO, **{"joint_limits_deg = [-150, 150]": "joint_limits_deg = [[-150, 150], [-150, 150]]"})
-    _exit_2(capfd, ["plan", scenario, "--out", tmp_path / "p.json"], "robot.joint_limits_deg: needs 3 (lower, upper) pairs, got 2", tmp_path)
+    exit_2(capfd, ["plan", scenario, "--out", tmp_path / "p.json"], "robot.joint_limits_deg: needs 3 (lower, upper) pairs, got 2", tmp_path)
 
 
 def test_extra_write_error_exits_2_and_leaves_nothing(tmp_path, capfd, monkeypatch):
@@ -546,23 +527,27 @@ def test_extra_write_error_exits_2_and_leaves_nothing(tmp_path, capfd, monkeypat
     just before the plan is taken back, and an existing one is put back as it was."""
     import errno
 
-    import hdc_pin.plan_output
+    import hdc_pin.files
 
-    def full(path, doc):
-        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+    write = hdc_pin.files.write_atomically
+
+    def full(path, data):  # the disk fills up when the plan file (not the URDF) is written
+        if str(path).endswith(".json"):
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        write(path, data)
 
     scenario = _arm_scenario(tmp_path)
-    monkeypatch.setattr(hdc_pin.plan_output, "write_plan", full)
+    monkeypatch.setattr(hdc_pin.files, "write_atomically", full)
     argv = ["simulate", scenario, "--segments", "1:0.1", "--out", tmp_path / "p.json"]
-    _exit_2(capfd, argv, "p.json: cannot write the plan file (No space left on device)", tmp_path)
+    exit_2(capfd, argv, "p.json: cannot write the plan file (No space left on device)", tmp_path)
     (tmp_path / "p.robot.urdf").write_text("a previous plan's URDF")
-    _exit_2(capfd, argv, "cannot write the plan file", tmp_path)
+    exit_2(capfd, argv, "cannot write the plan file", tmp_path)
 
 
 def test_alias_arm_name_is_refused(tmp_path, capfd):
     """``arm = "ur3"``: example-robot-data maps it to the UR5's URDF. Refused, naming the file and the robot."""
     scenario = scenario_variant(tmp_path, UR5_SCENARIO, **{'arm = "ur5"': 'arm = "ur3"'})
-    _exit_2(
+    exit_2(
         capfd,
         ["plan", scenario, "--out", tmp_path / "p.json"],
         "robot.arm: 'ur3' is not a robot of its own in example-robot-data: it loads ur_description/urdf/ur5_robot.urdf, "
@@ -574,5 +559,5 @@ def test_alias_arm_name_is_refused(tmp_path, capfd):
     assert example_robot_aliases()["ur3"] == "ur5" and "ur3" not in example_robot_names()
     assert {"ur5", "panda", "kinova", "ur3_limited"} <= set(example_robot_names())
     unknown = scenario_variant(tmp_path, UR5_SCENARIO, **{'arm = "ur5"': 'arm = "ur9"'})
-    err = _exit_2(capfd, ["plan", unknown, "--out", tmp_path / "p.json"], "unknown example-robot-data arm 'ur9'; known: ", tmp_path)
+    err = exit_2(capfd, ["plan", unknown, "--out", tmp_path / "p.json"], "unknown example-robot-data arm 'ur9'; known: ", tmp_path)
     assert "ur3," not in err and "ur3_limited" in err

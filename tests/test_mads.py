@@ -16,6 +16,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # tests/problems.py
 import problems  # noqa: E402
+
 from hdc_pin.mads import MadsOptions, MadsProgress, MadsResult, SearchState, minimize
 
 # Budgets: about twice the largest number of evaluations observed over 30

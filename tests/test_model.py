@@ -7,11 +7,10 @@ import math
 import numpy as np
 import pinocchio as pin
 import pytest
+from conftest import PLANAR_URDF
 
 from hdc_pin.exceptions import FrameNotFound, JointNotFound, ModelError, ScenarioError
 from hdc_pin.model import load_floating_arm
-
-from conftest import PLANAR_URDF
 
 CONTINUOUS_URDF = """<?xml version="1.0"?>
 <robot name="cont">

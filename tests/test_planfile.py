@@ -7,19 +7,19 @@ import math
 
 import numpy as np
 import pytest
-
-from hdc_pin.exceptions import PlanFileError
-from hdc_pin.planfile import load_plan, parse_plan, write_plan
-from hdc_pin.problem import Problem
-
 from conftest import PAPER_SCENARIO
+
+import hdc_pin
+from hdc_pin.exceptions import PlanFileError
+from hdc_pin.planfile import load_plan, parse_plan, write_plan_document
+from hdc_pin.problem import Problem
 
 
 @pytest.fixture(scope="module")
 def plan_doc(tmp_path_factory):
     folder = tmp_path_factory.mktemp("plans")
     problem = Problem.from_scenario(PAPER_SCENARIO)
-    doc, _ = problem.write_plan(folder / "plan.json", [1, -3, 0, 2], [0.7, 0.4, 1.0, 0.5])
+    doc, _ = hdc_pin.write_plan(problem, folder / "plan.json", [1, -3, 0, 2], [0.7, 0.4, 1.0, 0.5])
     return folder / "plan.json", doc
 
 
@@ -70,6 +70,6 @@ def test_failed_write_leaves_the_old_file(tmp_path):
     target = tmp_path / "plan.json"
     target.write_text("old")
     with pytest.raises(ValueError):
-        write_plan(target, {"x": math.nan})  # strict JSON refuses NaN before anything is replaced
+        write_plan_document(target, {"x": math.nan})  # strict JSON refuses NaN before anything is replaced
     assert target.read_text() == "old"
     assert [p.name for p in tmp_path.iterdir()] == ["plan.json"]

@@ -6,8 +6,9 @@ import json
 
 import numpy as np
 import pytest
+from conftest import PAPER_SCENARIO, ROOT
 
-from hdc_pin.bench import random_reachable_targets
+from hdc_pin.bench.planner import random_reachable_targets
 from hdc_pin.cli import main
 from hdc_pin.options import PlannerOptions
 from hdc_pin.planner import plan
@@ -17,8 +18,6 @@ from hdc_pin.search import Ledger, SearchContext
 from hdc_pin.search.greedy import closest_clear_node
 from hdc_pin.search.neighbourhood import neighbours
 from hdc_pin.search.polish import polish, signed_step
-
-from conftest import PAPER_SCENARIO, ROOT
 
 PAPER_XI = PAPER_SCENARIO.with_name("paper_planar3_xi.toml")
 
@@ -146,14 +145,14 @@ def test_spatial_arms_plan_and_verify(scenario, tmp_path, capsys):
 
 def test_reversed_primitive_retraces_its_curve(paper_problem):
     """End point as a function of the signed duration is smooth through 0: -i for t undoes +i for t."""
-    h = paper_problem.segments
+    h = paper_problem.slots
     pad = [0] * (h - 2)
     there = paper_problem.evaluate([1, -1, *pad], [0.7, 0.7, *[0.0] * (h - 2)])
     np.testing.assert_allclose(there.joints, paper_problem.start, atol=1e-9)
     step = 1e-4
     ahead = paper_problem.evaluate([2, *pad, 0], [step, *[0.0] * (h - 1)]).end_effector
     behind = paper_problem.evaluate([-2, *pad, 0], [step, *[0.0] * (h - 1)]).end_effector
-    start = paper_problem.integrator.ee_start_world
+    start = paper_problem.rollout.ee_start_world
     # One-sided differences agree to first order: ahead + behind - 2 start is O(step^2).
     assert np.linalg.norm(ahead - start) > 1e-5
     assert np.linalg.norm(ahead + behind - 2 * start) < 1e-3 * np.linalg.norm(ahead - start)
@@ -161,7 +160,7 @@ def test_reversed_primitive_retraces_its_curve(paper_problem):
 
 def test_polish_continues_through_a_reversal(paper_problem):
     """A goal that needs primitive -1 is polished to from +1: the signed step flips the slot."""
-    h = paper_problem.segments
+    h = paper_problem.slots
     goal = paper_problem.evaluate([-1, 2, *[0] * (h - 2)], [0.25, 0.6, *[0.0] * (h - 2)]).end_effector
     problem = Problem.from_scenario(PAPER_SCENARIO, target=goal)
     ctx = _context(problem)

@@ -8,14 +8,13 @@ import math
 import numpy as np
 import pytest
 import scipy.linalg
+from conftest import KINOVA_START, PAPER_START, PLANAR_URDF
 
 from hdc_pin.exceptions import SingularPrimitive
 from hdc_pin.model import load_floating_arm
 from hdc_pin.momentum import compute_base_and_coupling_inertia
 from hdc_pin.primitives import enumerate_primitives, make_rate_function, null_direction, primitive_rate
 from hdc_pin.rollout import PathIntegrator, Segment
-
-from conftest import KINOVA_START, PAPER_START, PLANAR_URDF
 
 
 def test_planar_numbering_matches_paper_fig1(planar_arm):

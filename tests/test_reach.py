@@ -23,18 +23,16 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import PAPER_SCENARIO, ROOT, exit_2
 
 import hdc_pin
 from hdc_pin.cli import main
 from hdc_pin.problem import Problem
-from hdc_pin.reach_map import goal_seed, make_jobs, reach
-from hdc_pin.reach_goals import circle_directions, fibonacci_directions, grid_goals, read_targets, sphere_goals
-from hdc_pin.reach_store import row_name
-from hdc_pin.reach_worker import COLUMNS, plan_goal
+from hdc_pin.reachability.goals import circle_directions, fibonacci_directions, grid_goals, read_targets, sphere_goals
+from hdc_pin.reachability.map import goal_seed, make_jobs, reach
+from hdc_pin.reachability.store import row_name
+from hdc_pin.reachability.worker import COLUMNS, plan_goal
 from hdc_pin.scenario import load_task
-
-from conftest import PAPER_SCENARIO, ROOT
-from test_hardening import _exit_2
 
 #: The small planar map: a 3 x 3 grid, 0.1 m apart, around the paper arm's start end effector, 300 evaluations a goal.
 BUDGET = 300
@@ -58,7 +56,7 @@ def problem(task):
 
 @pytest.fixture(scope="module")
 def goals(problem):
-    return grid_goals(problem.integrator.ee_start_world, 0.1, (0.1,), planar=True)
+    return grid_goals(problem.rollout.ee_start_world, 0.1, (0.1,), planar=True)
 
 
 @pytest.fixture(scope="module")
@@ -166,7 +164,7 @@ def test_goal_seeds_depend_on_the_goal_and_base_seed_only():
     ],
 )
 def test_bad_goal_flags(tmp_path, capfd, args, message):
-    _exit_2(capfd, ["reach", PAPER_SCENARIO, "--out", tmp_path / "map", *args], message, tmp_path)
+    exit_2(capfd, ["reach", PAPER_SCENARIO, "--out", tmp_path / "map", *args], message, tmp_path)
 
 
 def test_bad_targets_files(tmp_path, capfd):
@@ -184,25 +182,25 @@ def test_bad_targets_files(tmp_path, capfd):
         path = tmp_path / name
         if text is not None:
             path.write_text(text)
-        _exit_2(capfd, ["reach", PAPER_SCENARIO, "--out", tmp_path / "map", "--targets", path], message, tmp_path)
+        exit_2(capfd, ["reach", PAPER_SCENARIO, "--out", tmp_path / "map", "--targets", path], message, tmp_path)
 
 
 def test_bad_scenario_out_and_scheduler(tmp_path, capfd, monkeypatch):
-    import hdc_pin.reach_exec as reach_exec
+    import hdc_pin.reachability.runners as reach_exec
 
-    _exit_2(capfd, ["reach", tmp_path / "nope.toml", "--out", tmp_path / "map", *GRID], "scenario file not found", tmp_path)
+    exit_2(capfd, ["reach", tmp_path / "nope.toml", "--out", tmp_path / "map", *GRID], "scenario file not found", tmp_path)
     file = tmp_path / "a_file"
     file.write_text("keep")
-    _exit_2(capfd, ["reach", PAPER_SCENARIO, "--out", file, *GRID], "is a file, not a folder", tmp_path)
+    exit_2(capfd, ["reach", PAPER_SCENARIO, "--out", file, *GRID], "is a file, not a folder", tmp_path)
     other = tmp_path / "other"
     other.mkdir()
     (other / "notes.txt").write_text("mine")
-    _exit_2(capfd, ["reach", PAPER_SCENARIO, "--out", other, *GRID], "is not empty and holds no reach.json", tmp_path)
+    exit_2(capfd, ["reach", PAPER_SCENARIO, "--out", other, *GRID], "is not empty and holds no reach.json", tmp_path)
     monkeypatch.setattr(reach_exec, "SCHEDULER_TIMEOUT", 2.0)
-    _exit_2(capfd, ["reach", PAPER_SCENARIO, "--out", tmp_path / "map", *GRID, "--scheduler", "tcp://127.0.0.1:9"], "--scheduler: cannot reach a Dask scheduler", tmp_path)
+    exit_2(capfd, ["reach", PAPER_SCENARIO, "--out", tmp_path / "map", *GRID, "--scheduler", "tcp://127.0.0.1:9"], "--scheduler: cannot reach a Dask scheduler", tmp_path)
     monkeypatch.setenv("DASK_SCHEDULER_ADDRESS", "tcp://127.0.0.1:9")
-    _exit_2(capfd, ["reach", PAPER_SCENARIO, "--out", tmp_path / "map", *GRID], "--scheduler: cannot reach", tmp_path)
-    _exit_2(capfd, ["reach", PAPER_SCENARIO, "--out", tmp_path / "map", *GRID, "--workers", "2"], "--workers:", tmp_path)
+    exit_2(capfd, ["reach", PAPER_SCENARIO, "--out", tmp_path / "map", *GRID], "--scheduler: cannot reach", tmp_path)
+    exit_2(capfd, ["reach", PAPER_SCENARIO, "--out", tmp_path / "map", *GRID, "--workers", "2"], "--workers:", tmp_path)
 
 
 # -- local processes -----------------------------------------------------------------------
@@ -244,8 +242,8 @@ def test_api_one_worker_gives_the_same_table(task, goals, reference):
 def test_another_map_in_the_folder_is_refused(tmp_path, capfd):
     out = tmp_path / "map"
     assert main(["reach", str(PAPER_SCENARIO), "--out", str(out), "--radius", "0.05", "--directions", "2", "--max-evaluations", "50", "--workers", "1"]) == 0
-    _exit_2(capfd, ["reach", PAPER_SCENARIO, "--out", out, "--radius", "0.05", "--directions", "2", "--max-evaluations", "60"], "holds another map: planner.max_evaluations (50 there, 60 here)", tmp_path)
-    _exit_2(capfd, ["reach", PAPER_SCENARIO, "--out", out, "--radius", "0.05", "--directions", "3", "--max-evaluations", "50"], "holds another map: the goal set", tmp_path)
+    exit_2(capfd, ["reach", PAPER_SCENARIO, "--out", out, "--radius", "0.05", "--directions", "2", "--max-evaluations", "60"], "holds another map: planner.max_evaluations (50 there, 60 here)", tmp_path)
+    exit_2(capfd, ["reach", PAPER_SCENARIO, "--out", out, "--radius", "0.05", "--directions", "3", "--max-evaluations", "50"], "holds another map: the goal set", tmp_path)
 
 
 def _spawned_workers() -> list:
@@ -345,16 +343,16 @@ def test_a_goal_that_raises_is_recorded_as_failed(task, goals, tmp_path, monkeyp
     """A thread-based LocalCluster in this process sees the patched planner: goal 4 raises, the map goes on."""
     from distributed import Client, LocalCluster
 
-    import hdc_pin.planner as planner
+    import hdc_pin.reachability.worker as worker
 
-    real = planner.plan
+    real = worker.plan
 
     def flaky(problem, *args, **kwargs):
         if np.allclose(problem.goal, goals.points[4]):
             raise RuntimeError("boom at goal 4")
         return real(problem, *args, **kwargs)
 
-    monkeypatch.setattr(planner, "plan", flaky)
+    monkeypatch.setattr(worker, "plan", flaky)  # the planner as the worker calls it
     some = goals.points[3:6]
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster, Client(cluster, set_as_default=False) as client:
         table = reach(task, some, client, out=tmp_path / "map", pictures=False)
@@ -370,7 +368,7 @@ def test_a_goal_that_raises_is_recorded_as_failed(task, goals, tmp_path, monkeyp
 
 def test_local_cluster_gives_the_same_table_and_survives_a_killed_worker(task, goals, reference, tmp_path):
     """A real 2-process LocalCluster: the same table; then a worker killed while planning: its goals re-run."""
-    from hdc_pin.reach_cluster import local_cluster
+    from hdc_pin.reachability.cluster import local_cluster
 
     with local_cluster(2) as client:
         table = reach(task, goals, client, out=tmp_path / "map", pictures=False)
@@ -395,7 +393,7 @@ def test_local_cluster_gives_the_same_table_and_survives_a_killed_worker(task, g
 
 def test_external_scheduler_through_the_command_line(tmp_path, reference, capsys, monkeypatch):
     """`dask scheduler` and `dask worker` started here on 127.0.0.1, used through --scheduler and the environment."""
-    from hdc_pin.reach_cluster import ExternalCluster
+    from hdc_pin.reachability.cluster import ExternalCluster
 
     with ExternalCluster(workers=2) as cluster:
         cluster.client().close()  # both workers joined
@@ -416,8 +414,8 @@ def test_external_scheduler_through_the_command_line(tmp_path, reference, capsys
 
 def test_map_figure_of_a_spatial_grid_has_three_slices(tmp_path):
     """A 3 x 3 x 3 grid drawn as three slices through the start (a table made here, not planned)."""
-    from hdc_pin.reach_map import ReachTable
-    from hdc_pin.reach_figures import figure_map, goal_colours
+    from hdc_pin.present.reach_pictures import figure_map, goal_colours
+    from hdc_pin.reachability.map import ReachTable
 
     start = np.array([0.1, 0.2, 0.3])
     points = grid_goals(start, 0.05, (0.05,), planar=False).points
@@ -449,7 +447,7 @@ def test_map_html_holds_the_arm_and_the_point_cloud(tmp_path):
 
 
 def test_import_and_help_load_no_dask():
-    code = "import sys, hdc_pin, hdc_pin.cli; hdc_pin.cli._build_parser(); print(sorted(m for m in ('dask', 'distributed', 'tqdm', 'matplotlib') if m in sys.modules)); assert callable(hdc_pin.reach)"
+    code = "import sys, hdc_pin, hdc_pin.cli; hdc_pin.cli.build_parser(); print(sorted(m for m in ('dask', 'distributed', 'tqdm', 'matplotlib') if m in sys.modules)); assert callable(hdc_pin.reach)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True).stdout
     assert out.strip() == "[]"
 

@@ -15,17 +15,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import PAPER_SCENARIO, PLANAR_SEGMENTS, ROOT, exit_2, scenario_variant, simulate_plan
 
 from hdc_pin.cli import main
 from hdc_pin.planfile import load_plan
-from hdc_pin.rate_limits import DEFAULT_MAX_ACCELERATION, RATE_LIMIT_TOLERANCE
-from hdc_pin.retime import curvature_along, retime_plan, retime_segments, segment_law
 from hdc_pin.rollout import PathIntegrator, RolloutOptions, Segment
+from hdc_pin.timing.limits import DEFAULT_MAX_ACCELERATION, RATE_LIMIT_TOLERANCE
+from hdc_pin.timing.retime import CurvePath, curvature_along, retime_segments, segment_law
 from hdc_pin.verify import replay_plan
-
-from conftest import PAPER_SCENARIO, PLANAR_SEGMENTS, ROOT, scenario_variant, simulate_plan
-
-from test_hardening import _exit_2
 
 #: The URDF entry of the paper scenario, as scenario_variant leaves it (absolute).
 PLANAR_URDF_ENTRY = f'"{ROOT / "models"}/planar3_satellite.urdf"'
@@ -52,12 +49,10 @@ def test_curvature_is_the_derivative_of_the_rate_along_the_curve(planar_rollout)
 
 def test_curve_path_answers_off_the_grid_from_the_rollout(planar_rollout):
     """toppra's path object: at grid points from the stored curve, elsewhere from the rollout itself."""
-    from hdc_pin.retime import _CurvePath
-
     tau = np.linspace(0.0, 1.0, 11)
     joints, rate = planar_rollout.curve_samples(planar_rollout.start, 2, tau)
     curvature = curvature_along(planar_rollout, joints, rate, 2)
-    path = _CurvePath(planar_rollout, planar_rollout.start, 2, tau, joints, rate, curvature, [0, 2])
+    path = CurvePath(planar_rollout, planar_rollout.start, 2, tau, joints, rate, curvature, [0, 2])
     assert path.dof == 2 and np.array_equal(path.path_interval, [0.0, 1.0])
     assert np.array_equal(path(tau, 1), rate[:, [0, 2]]) and np.array_equal(path(0.5, 0), joints[5, [0, 2]])
     off = np.array([0.73, 0.05])
@@ -196,7 +191,7 @@ def test_bad_max_acceleration_in_the_scenario(tmp_path, capfd, value, message):
     scenario = scenario_variant(tmp_path, PAPER_SCENARIO, **{'end_effector = "ee"': f'end_effector = "ee"\nmax_acceleration = {value}'})
     out = tmp_path / "out"
     out.mkdir()
-    _exit_2(capfd, ["plan", scenario, "--out", out / "plan.json", "--quiet"], message, out)
+    exit_2(capfd, ["plan", scenario, "--out", out / "plan.json", "--quiet"], message, out)
 
 
 def test_limits_need_velocity_limits_in_the_urdf(tmp_path, capfd):
@@ -209,19 +204,19 @@ def test_limits_need_velocity_limits_in_the_urdf(tmp_path, capfd):
     )
     out = tmp_path / "out"
     out.mkdir()
-    _exit_2(capfd, ["plan", scenario, "--out", out / "plan.json", "--quiet"], "joint 'joint1' has no velocity limit", out)
+    exit_2(capfd, ["plan", scenario, "--out", out / "plan.json", "--quiet"], "joint 'joint1' has no velocity limit", out)
     unit = scenario_variant(tmp_path, PAPER_SCENARIO, **{PLANAR_URDF_ENTRY: f'"{urdf}"'})
     plan = simulate_plan(unit, PLANAR_SEGMENTS, tmp_path / "unit.json")
-    _exit_2(capfd, ["retime", plan, "--out", out / "timed.json"], "joint 'joint1' has no velocity limit", out)
+    exit_2(capfd, ["retime", plan, "--out", out / "timed.json"], "joint 'joint1' has no velocity limit", out)
 
 
 def test_retime_bad_inputs(tmp_path, capfd, planar_plan):
     out = tmp_path / "out"
     out.mkdir()
-    _exit_2(capfd, ["retime", tmp_path / "missing.json", "--out", out / "t.json"], "plan file not found", out)
+    exit_2(capfd, ["retime", tmp_path / "missing.json", "--out", out / "t.json"], "plan file not found", out)
     broken = out / "broken.json"
     broken.write_text('{"format": "hdc-pin-plan", "version": 1')
-    _exit_2(capfd, ["retime", broken, "--out", out / "t.json"], "not valid JSON", out)
+    exit_2(capfd, ["retime", broken, "--out", out / "t.json"], "not valid JSON", out)
     for value, message in (
         ("0", "--max-acceleration: must be a finite number > 0"),
         ("-2", "--max-acceleration: must be a finite number > 0"),
@@ -231,21 +226,21 @@ def test_retime_bad_inputs(tmp_path, capfd, planar_plan):
         ("1,2", "--max-acceleration: has 2 values"),
         ("1,2,nan", "--max-acceleration[2]: must be a finite number > 0"),
     ):
-        _exit_2(capfd, ["retime", planar_plan, "--out", out / "t.json", "--max-acceleration", value], message, out)
+        exit_2(capfd, ["retime", planar_plan, "--out", out / "t.json", "--max-acceleration", value], message, out)
     copy = out / "plan.json"
     doc = json.loads(Path(planar_plan).read_text())
     doc["robot"]["urdf"] = str(load_plan(planar_plan).urdf_path)  # absolute: the copy lives elsewhere
     copy.write_text(json.dumps(doc))
-    _exit_2(capfd, ["retime", copy, "--out", copy], "is an input file (the plan file)", out)
-    _exit_2(capfd, ["retime", copy, "--out", out], "is a folder", out)
+    exit_2(capfd, ["retime", copy, "--out", copy], "is an input file (the plan file)", out)
+    exit_2(capfd, ["retime", copy, "--out", out], "is a folder", out)
     doc = json.loads(copy.read_text())
     doc["segments"][0]["tau"] = -1.0
     bad_tau = out / "bad_tau.json"
     bad_tau.write_text(json.dumps(doc))
-    _exit_2(capfd, ["retime", bad_tau, "--out", out / "t.json"], "segments[0].tau must be a finite number >= 0", out)
+    exit_2(capfd, ["retime", bad_tau, "--out", out / "t.json"], "segments[0].tau must be a finite number >= 0", out)
     doc["segments"][0]["tau"] = 1.2
     doc["robot"]["acceleration_limits"] = [1.0, 0.0, 1.0]
     bad_limits = out / "bad_limits.json"
     bad_limits.write_text(json.dumps(doc))
-    _exit_2(capfd, ["retime", bad_limits, "--out", out / "t.json"], "robot.acceleration_limits must hold 3 finite numbers > 0", out)
-    _exit_2(capfd, ["verify", bad_limits], "robot.acceleration_limits must hold 3 finite numbers > 0")
+    exit_2(capfd, ["retime", bad_limits, "--out", out / "t.json"], "robot.acceleration_limits must hold 3 finite numbers > 0", out)
+    exit_2(capfd, ["verify", bad_limits], "robot.acceleration_limits must hold 3 finite numbers > 0")

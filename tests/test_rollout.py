@@ -5,11 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
-
-from hdc_pin.rollout import PathIntegrator, RolloutOptions, Segment
-
 from conftest import PAPER_START, PLANAR_SEQUENCE
 
+from hdc_pin.rollout import PathIntegrator, RolloutOptions, Segment
 
 
 def _q_in_world(arm, phi, base_position):
@@ -130,9 +128,9 @@ def test_crossing_a_singular_configuration_ends_the_curve(planar_arm):
     # the curve stops within about one step of the singular point, where |n| -> 0
     assert np.linalg.norm(n) < 0.05 * np.abs(H_bm).max()
     # the scan used by the planner's search stops there too (with limits wide enough to get there)
-    from hdc_pin.model import load_floating_arm
-
     from conftest import PLANAR_URDF
+
+    from hdc_pin.model import load_floating_arm
 
     wide = PathIntegrator(load_floating_arm(PLANAR_URDF, "ee", "z", joint_limits=[(-20.0, 20.0)]), PAPER_START)
     assert wide.scan(PAPER_START, -3, 30.0).stop == "singular"

@@ -6,7 +6,9 @@ import json
 
 import numpy as np
 import pytest
+from conftest import PAPER_SCENARIO, ROOT
 
+import hdc_pin
 from hdc_pin.cli import main
 from hdc_pin.options import PlannerOptions
 from hdc_pin.planfile import load_plan
@@ -16,8 +18,6 @@ from hdc_pin.rollout import Segment
 from hdc_pin.search.lie import local_fields
 from hdc_pin.search.steer import append_segments, arc_of
 from hdc_pin.verify import replay_plan
-
-from conftest import PAPER_SCENARIO, ROOT
 
 UR5_SCENARIO = ROOT / "scenarios" / "ur5_satellite.toml"
 KINOVA_SCENARIO = ROOT / "scenarios" / "kinova_satellite.toml"
@@ -36,14 +36,14 @@ def ur5_problem():
 def test_commutator_moves_by_the_bracket(scenario, pair):
     """i:e, j:e, -i:e, -j:e ends e^2 [f_i, f_j] + O(e^3) away: the relative misfit is O(e)."""
     problem = Problem.from_scenario(scenario)
-    local = local_fields(problem.integrator, problem.start, [p.number for p in problem.primitives])
+    local = local_fields(problem.rollout, problem.start, [p.number for p in problem.primitives])
     i, j = pair
     bracket = local.brackets[(i, j)]
     assert np.linalg.norm(bracket) > 1e-3  # a real bracket, not a numerical zero
     misfit, cosine = [], 0.0
     for e in (0.02, 0.01, 0.005):
         loop = [Segment(i, e), Segment(j, e), Segment(-i, e), Segment(-j, e)]
-        moved = problem.integrator.end_state(loop).joints - problem.start
+        moved = problem.rollout.end_state(loop).joints - problem.start
         misfit.append(np.linalg.norm(moved - e * e * bracket) / (e * e * np.linalg.norm(bracket)))
         cosine = moved @ bracket / np.linalg.norm(moved) / np.linalg.norm(bracket)
     # First order in e: each halving of e about halves the misfit (0.5 +- 0.1).
@@ -53,7 +53,7 @@ def test_commutator_moves_by_the_bracket(scenario, pair):
 
 def test_brackets_are_antisymmetric_and_leave_the_reactionless_distribution(ur5_problem):
     """[f_i, f_j] = -[f_j, f_i] by construction; the brackets span joint directions the primitives do not."""
-    local = local_fields(ur5_problem.integrator, ur5_problem.start, [p.number for p in ur5_problem.primitives])
+    local = local_fields(ur5_problem.rollout, ur5_problem.start, [p.number for p in ur5_problem.primitives])
     F = np.column_stack(list(local.fields.values()))
     B = np.column_stack(list(local.brackets.values()))
     assert np.linalg.matrix_rank(F, tol=1e-6) == 3  # the primitives span the 3-D reaction null space
@@ -65,15 +65,15 @@ def test_merging_keeps_the_path(ur5_problem):
     merged: list[Segment] = []
     append_segments(merged, segments)
     assert merged == [Segment(3, pytest.approx(0.1)), Segment(2, 0.1)]
-    a = ur5_problem.integrator.end_state(segments).joints
-    b = ur5_problem.integrator.end_state(merged).joints
+    a = ur5_problem.rollout.end_state(segments).joints
+    b = ur5_problem.rollout.end_state(merged).joints
     # Retracing a curve undoes it to the integrator's accuracy (1e-9 per step).
     np.testing.assert_allclose(a, b, atol=1e-8)
     assert arc_of(merged) == pytest.approx(0.2)
 
 
 def test_long_mode_reaches_a_thin_side_goal_and_verifies(ur5_problem, tmp_path):
-    goal = ur5_problem.with_goal(ur5_problem.integrator.ee_start_world + 0.12 * THIN_DIRECTION)
+    goal = ur5_problem.with_goal(ur5_problem.rollout.ee_start_world + 0.12 * THIN_DIRECTION)
     slots = plan(goal, options=goal.task.planner.replace(mode="slots", max_evaluations=1500))
     assert not slots.reached and slots.error > 0.01  # the slot search alone stops centimetres short
     result = plan(goal, options=goal.task.planner.replace(mode="long", max_evaluations=20000))
@@ -82,7 +82,7 @@ def test_long_mode_reaches_a_thin_side_goal_and_verifies(ur5_problem, tmp_path):
     c = result.compression
     assert c["segments_after"] <= c["segments_before"] and c["arc_after"] <= c["arc_before"] + 1e-9
     out = tmp_path / "long.json"
-    goal.write_plan(out, result.primitives, result.durations)
+    hdc_pin.write_plan(goal, out, result.primitives, result.durations)
     report = replay_plan(load_plan(out)).report
     assert report["attitude_deviation_max"] <= 1e-8
     assert report["end_effector_error_to_goal"] <= goal.tolerance
@@ -99,9 +99,9 @@ def test_auto_mode_keeps_the_slot_plan_where_slots_reach():
 
 
 def test_a_goal_not_reached_says_why(ur5_problem, tmp_path, capsys):
-    far = ur5_problem.with_goal(ur5_problem.integrator.com_world + [50.0, 0.0, 0.0])
+    far = ur5_problem.with_goal(ur5_problem.rollout.com_world + [50.0, 0.0, 0.0])
     assert "farther than the arm can reach" in explain(plan(far), far)
-    goal = ur5_problem.with_goal(ur5_problem.integrator.ee_start_world + 0.12 * THIN_DIRECTION)
+    goal = ur5_problem.with_goal(ur5_problem.rollout.ee_start_world + 0.12 * THIN_DIRECTION)
     result = plan(goal, options=PlannerOptions(mode="long", max_evaluations=300))
     assert not result.reached and result.stop == "max_evaluations"
     assert explain(result, goal).startswith("the budget of 300 evaluations was spent")

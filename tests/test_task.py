@@ -9,6 +9,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 import pytest
+from conftest import PAPER_SCENARIO, PLANAR_URDF, ROOT, scenario_variant
 
 import hdc_pin
 from hdc_pin.cli import main
@@ -17,8 +18,6 @@ from hdc_pin.planner import plan, plan_task
 from hdc_pin.problem import Problem
 from hdc_pin.scenario import load_task
 from hdc_pin.task import Goal, PlanningTask
-
-from conftest import PAPER_SCENARIO, PLANAR_URDF, ROOT, scenario_variant
 
 GOALS = [(1.2, 0.6, 0.0), (0.8, 1.3, 0.0)]
 
@@ -52,7 +51,7 @@ def test_worker_processes_plan_like_the_parent():
 def test_with_goal_shares_the_model_and_plans_like_a_new_problem():
     problem = Problem.from_scenario(PAPER_SCENARIO)
     other = problem.with_goal(GOALS[0])
-    assert other.arm is problem.arm and other.integrator is problem.integrator and other.collision is problem.collision
+    assert other.arm is problem.arm and other.rollout is problem.rollout and other.collision_checker is problem.collision_checker
     np.testing.assert_array_equal(other.goal, GOALS[0])
     np.testing.assert_array_equal(problem.goal, [1.0, 1.0, 0.0])  # the original keeps its goal
     fresh = Problem.from_scenario(PAPER_SCENARIO, target=GOALS[0])
@@ -83,7 +82,7 @@ def test_task_in_python_without_any_file_matches_the_scenario():
 def test_explicit_options_win_and_keyword_values_replace_fields():
     problem = Problem.from_scenario(ROOT / "scenarios" / "ur5_satellite.toml")
     assert problem.task.planner.max_evaluations == 20000  # the scenario's
-    far = problem.with_goal(problem.integrator.ee_start_world + [0.0, 0.0, -0.5])
+    far = problem.with_goal(problem.rollout.ee_start_world + [0.0, 0.0, -0.5])
     result = plan(far, options=PlannerOptions(seed=5, max_evaluations=40))
     assert result.seed == 5 and result.evaluations <= 40
     result = plan(far, max_evaluations=30)  # the scenario's options, one field replaced

@@ -7,8 +7,8 @@ import subprocess
 import sys
 
 import pytest
-
 from conftest import PAPER_SCENARIO, PLANAR_URDF
+
 from hdc_pin.compose import check_urdf
 from hdc_pin.exceptions import ModelError
 from hdc_pin.urdf_cache import cache_folder, checked_urdf

@@ -6,12 +6,13 @@ import json
 
 import numpy as np
 import pytest
+from conftest import PAPER_SCENARIO, ROOT, scenario_variant
 
+import hdc_pin
 from hdc_pin.planfile import load_plan, parse_plan
+from hdc_pin.planfile.write import plan_document
 from hdc_pin.problem import Problem
 from hdc_pin.verify import replay_plan
-
-from conftest import PAPER_SCENARIO, ROOT, scenario_variant
 
 PAPER_P = [1, -2, 3, -1, 2, 0]
 PAPER_T = [1.2, 0.9, 1.5, 0.6, 1.0, 3.0]
@@ -23,7 +24,7 @@ def paper_problem():
 
 
 def test_reactionless_plan_measures_below_1e_8(paper_problem, tmp_path):
-    doc, report = paper_problem.write_plan(tmp_path / "plan.json", PAPER_P, PAPER_T)
+    doc, report = hdc_pin.write_plan(paper_problem, tmp_path / "plan.json", PAPER_P, PAPER_T)
     assert report["attitude_deviation_max"] <= 1e-8
     assert report["end_effector_error_to_plan_end"] <= 1e-6
     assert report["com_drift_max"] <= 1e-9
@@ -38,7 +39,7 @@ def test_reactionless_plan_measures_below_1e_8(paper_problem, tmp_path):
 def test_smooth_time_scaling_stays_reactionless(tmp_path):
     scenario = scenario_variant(tmp_path, PAPER_SCENARIO, **{'rate_mode = "unit"': 'rate_mode = "unit"\ntime_scaling = "smooth"'})
     problem = Problem.from_scenario(scenario)
-    _, report = problem.write_plan(tmp_path / "plan.json", PAPER_P, PAPER_T)
+    _, report = hdc_pin.write_plan(problem, tmp_path / "plan.json", PAPER_P, PAPER_T)
     assert report["attitude_deviation_max"] <= 1e-8
 
 
@@ -57,14 +58,14 @@ offset = [0.05, 0.0, 0.0]
 """
     )
     problem = Problem.from_scenario(scenario)
-    _, report = problem.write_plan(tmp_path / "plan.json", [1, -5, 9, -14], [0.4, 0.3, 0.4, 0.3])
+    _, report = hdc_pin.write_plan(problem, tmp_path / "plan.json", [1, -5, 9, -14], [0.4, 0.3, 0.4, 0.3])
     assert max(report["attitude_deviation_max_per_axis"]) <= 1e-8
     assert report["end_effector_error_to_plan_end"] <= 1e-6
 
 
 def test_a_motion_that_is_not_reactionless_is_caught(paper_problem, tmp_path):
     """Joint 1 alone for 0.5 rad (no primitive): the base must turn, and the replay must see it."""
-    doc, _ = paper_problem.plan_document(tmp_path / "plan.json", [1], [0.5])
+    doc, _ = plan_document(paper_problem, tmp_path / "plan.json", [1], [0.5])
     traj = doc["trajectory"]
     count = 51
     start = np.array(doc["start"]["joints"])
@@ -84,7 +85,7 @@ def test_a_motion_that_is_not_reactionless_is_caught(paper_problem, tmp_path):
 
 def test_collision_clearance_is_reported(paper_problem, tmp_path):
     """Folding link 3 back onto link 1 (joints at +-150 deg) brings them within 0.1 m."""
-    _, report = paper_problem.write_plan(tmp_path / "plan.json", PAPER_P, PAPER_T)
+    _, report = hdc_pin.write_plan(paper_problem, tmp_path / "plan.json", PAPER_P, PAPER_T)
     assert report["collision_pairs_checked"] == 3  # base-link2, base-link3, link1-link3
     # The paper's path stays farther than the resolution: no exact number, but clear.
     assert report["collision_distance_min"] is None and report["collision_free"] is True

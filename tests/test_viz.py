@@ -20,28 +20,26 @@ import numpy as np
 import pinocchio as pin
 import pytest
 import umsgpack
+from conftest import ROOT
 from PIL import Image
 
 import hdc_pin
-from hdc_pin.exceptions import ModelError, PlanFileError
-from hdc_pin.figures import OutputError, primitive_color
+from hdc_pin.exceptions import ModelError, OutputError, PlanFileError
 from hdc_pin.planfile import load_plan
-from hdc_pin.verify import arm_of_plan
-from hdc_pin.viz import (
+from hdc_pin.planfile.read import arm_of_plan
+from hdc_pin.present.scene import (
     FRAME_RATE,
     MAX_FRAMES,
     VIEWER_DIST,
     RecordingWindow,
-    ViewerServer,
     animation_times,
     build_scene,
     load_visual_model,
     recording_visualizer,
-    replay,
     write_replay_html,
 )
-
-from conftest import ROOT
+from hdc_pin.present.style import primitive_color
+from hdc_pin.present.viewer import ViewerServer, replay
 
 CHROMIUM = shutil.which("chromium") or ("/usr/bin/chromium" if os.path.exists("/usr/bin/chromium") else None)
 #: Seconds any network step (HTTP fetch, server start, Chromium run) may take before the test fails.
@@ -398,7 +396,7 @@ def test_live_server_binds_loopback_only(planar_plan):
 
 def test_replay_live_stops_on_ctrl_c(planar_plan):
     """The command-line path: URL printed, page served, SIGINT stops everything, exit 0."""
-    code = f"from hdc_pin.viz import replay; replay({str(planar_plan)!r})"
+    code = f"from hdc_pin.present.viewer import replay; replay({str(planar_plan)!r})"
     proc = subprocess.Popen([sys.executable, "-u", "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     lines: list[str] = []
     reader = threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True)
@@ -426,9 +424,9 @@ def test_replay_live_stops_on_ctrl_c(planar_plan):
 
 def test_long_plan_plays_faster_and_draws_a_thinned_path(tmp_path):
     """A 120 s plan of 200 segments plays in 30 s by default (4x), any --speed on request; the path is thinned."""
-    from hdc_pin.viz import PLAYBACK_SECONDS, path_samples, playback_speed
-
     from conftest import PAPER_SCENARIO, simulate_plan
+
+    from hdc_pin.present.scene import PLAYBACK_SECONDS, path_samples, playback_speed
 
     segments = ",".join(f"{(k % 3) + 1 if k % 2 else -((k % 3) + 1)}:0.6" for k in range(200))
     plan = load_plan(simulate_plan(PAPER_SCENARIO, segments, tmp_path / "long.json"))

@@ -95,7 +95,7 @@ class Trajectory:
         violation: Largest joint-limit excess over the samples [rad].
         margin: Smallest distance to a joint limit over the samples [rad].
         joint_accelerations: (N, n) [rad/s^2], or None: only a trajectory timed
-            under limits (:mod:`hdc_pin.retime`) has them.
+            under limits (:mod:`hdc_pin.timing.retime`) has them.
     """
 
     time: np.ndarray
@@ -216,7 +216,7 @@ class RolloutBackend(Protocol):
         """Joints (K, n) [rad] and rates ``d phi / d tau`` (K, n) at the non-decreasing parameter
         values ``tau`` (K,) along one primitive's curve from ``phi`` (the planning rollout's
         curve: the sample at ``tau[-1]`` is its end point). Any time law ``tau(t)`` evaluated
-        here stays on the curve, hence reactionless (:mod:`hdc_pin.retime`).
+        here stays on the curve, hence reactionless (:mod:`hdc_pin.timing.retime`).
 
         Raises:
             SingularPrimitive: The primitive becomes singular before ``tau[-1]``.

@@ -33,7 +33,16 @@ from ..exceptions import ScenarioError, SingularPrimitive
 from ..model import FloatingArm, ee_and_com_in_base
 from ..options import RolloutOptions
 from ..primitives import Primitive, RateFunction, enumerate_primitives, make_rate_function, rate_bound
-from .base import FIDELITIES, SMOOTH_PEAK_RATE, CurveScan, RolloutEnd, Segment, Trajectory, smooth_profile, trajectory_from_samples
+from .base import (
+    FIDELITIES,
+    SMOOTH_PEAK_RATE,
+    CurveScan,
+    RolloutEnd,
+    Segment,
+    Trajectory,
+    smooth_profile,
+    trajectory_from_samples,
+)
 
 
 @dataclass(eq=False)

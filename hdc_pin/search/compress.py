@@ -25,6 +25,7 @@ from ..rollout import Segment
 from .context import SearchContext
 from .steer import Steering, append_segments, arc_of
 
+
 def merged(segments: Sequence[Segment]) -> list[Segment]:
     """``segments`` with repeated primitives joined and opposite ones cancelled (the same path)."""
     out: list[Segment] = []

@@ -84,7 +84,7 @@ class SearchContext:
         self.fidelity = self.options.search_rollout
         self.rollout = p.rollout_for(self.fidelity)
         self._fine: SearchContext | None = self if self.fidelity == "fine" else None
-        self.h = p.segments
+        self.h = p.slots
         self.codes = p.allowed_primitives
         self.lower = np.zeros(self.h)
         self.upper = np.full(self.h, p.max_duration)
@@ -130,12 +130,12 @@ class SearchContext:
                 found = self.memo[key] = dataclasses.replace(found, singular=e.primitive)
             else:
                 if hit is not None:
-                    found = self.memo[key] = dataclasses.replace(found, collision=hit)
+                    found = self.memo[key] = dataclasses.replace(found, first_collision=hit)
         return found
 
     def constraint(self, e: Evaluation) -> float:
         """``g = limit_margin - margin`` [rad]; feasible when <= 0 (inf if singular or colliding)."""
-        if e.singular is not None or e.collision is not None:
+        if e.singular is not None or e.first_collision is not None:
             return math.inf
         return self.options.limit_margin - e.margin
 

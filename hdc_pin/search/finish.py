@@ -36,21 +36,21 @@ def finish(ctx: SearchContext, c: tuple, x: np.ndarray) -> Point | None:
     free = ctx.h - 1 - last_active
     if free < 1:
         return None
-    integrator = ctx.problem.integrator
+    rollout = ctx.problem.rollout
     if last_active >= 0:
         phi = ctx.state_after(c, x, last_active + 1)
     else:
         ctx.ledger.spend("rollouts")
         phi = ctx.problem.start.copy()
-    ee, _ = integrator.ee_and_base_in_world(phi)
-    J = integrator.ee_jacobian(phi)
+    ee, _ = rollout.ee_and_base_in_world(phi)
+    J = rollout.ee_jacobian(phi)
     codes, columns = [], []
     for code in ctx.codes:
         if code == 0:
             continue
-        joints = list(integrator.primitive(code).joints)
+        joints = list(rollout.primitive(code).joints)
         try:
-            columns.append(J[:, joints] @ integrator.joint_rate(phi, code)[joints])
+            columns.append(J[:, joints] @ rollout.joint_rate(phi, code)[joints])
         except SingularPrimitive:
             continue
         codes.append(code)

@@ -29,10 +29,10 @@ def greedy_fill(
     None if no curve gets closer to the goal.
     """
     problem = ctx.problem
-    integrator, goal = problem.integrator, problem.goal
+    rollout, goal = problem.rollout, problem.goal
     c, x = list(c), np.array(x, dtype=float)
     phi = ctx.state_after(c, x, first_slot) if first_slot else problem.start.copy()
-    current = float(np.linalg.norm(integrator.ee_and_base_in_world(phi)[0] - goal))
+    current = float(np.linalg.norm(rollout.ee_and_base_in_world(phi)[0] - goal))
     changed = False
     for slot in range(first_slot, max(first_slot, ctx.h - ctx.reserve)):
         scans = {}

@@ -50,7 +50,7 @@ def solve_ik(
     Returns:
         The distinct solutions found (within the limits' margin, no collision), nearest first.
     """
-    rollout, arm, goal = problem.integrator, problem.arm, problem.goal
+    rollout, arm, goal = problem.rollout, problem.arm, problem.goal
     lower = np.where(np.isfinite(arm.lower), arm.lower + margin, phi0 - np.pi)
     upper = np.where(np.isfinite(arm.upper), arm.upper - margin, phi0 + np.pi)
     found: list[np.ndarray] = []

@@ -26,6 +26,7 @@ import numpy as np
 
 from ..mads import SearchState
 from .context import Point, SearchContext, point_key
+from .dls import damped_step
 
 
 def polish(ctx: SearchContext, c: tuple, x: np.ndarray, only: Sequence[int] | None = None) -> Point | None:
@@ -53,19 +54,19 @@ def polish(ctx: SearchContext, c: tuple, x: np.ndarray, only: Sequence[int] | No
                 probe = x.copy()
                 probe[i] += step
                 J[:, col] = (ctx.evaluate(c, probe).end_effector - current.end_effector) / step
-        accepted = False
-        for _ in range(4):  # raise the damping until a step improves
-            JtJ = J.T @ J
-            delta = np.linalg.solve(JtJ + damping * (np.trace(JtJ) / len(active) + 1e-12) * np.eye(len(active)), -J.T @ r)
+
+        def accept(delta: np.ndarray, c=c, x=x, current=current):
             trial_c, trial = signed_step(ctx, c, x, active, delta)
             with ctx.ledger.charge("polish"):
                 candidate = ctx.evaluate(trial_c, trial)
-            if ctx.feasible(candidate) and candidate.error < current.error:
-                slow = slow + 1 if candidate.error > 0.9 * current.error else 0
-                c, x, current, accepted, improved = trial_c, trial, candidate, True, True
-                damping = max(damping / 10, 1e-9)
-                break
-            damping *= 100
+            return (trial_c, trial, candidate) if ctx.feasible(candidate) and candidate.error < current.error else None
+
+        step, damping = damped_step(J, r, damping, accept)
+        accepted = step is not None
+        if accepted:
+            trial_c, trial, candidate = step
+            slow = slow + 1 if candidate.error > 0.9 * current.error else 0
+            c, x, current, improved = trial_c, trial, candidate, True
         if not accepted or slow >= 3:
             break  # no step, or three under 10 %: not worth more
     ctx.polished.add(point_key(c, x))  # polishing it again would give the same answer

@@ -58,6 +58,7 @@ from ..exceptions import BudgetSpent, SingularPrimitive
 from ..problem import MAX_TRAJECTORY_SAMPLES
 from ..rollout import RolloutEnd, Segment
 from .context import SearchContext
+from .dls import damped_step
 from .ik import solve_ik
 from .lie import local_fields
 
@@ -158,7 +159,7 @@ class Steering:
         p = self.ctx.problem
         # The task's own rollout, not the search's fast one: a path of hundreds of segments
         # is sensitive to its start, and the steering builds it one checked piece at a time.
-        self.problem, self.rollout, self.arm = p, p.integrator, p.arm
+        self.problem, self.rollout, self.arm = p, p.rollout, p.arm
         self.options = self.ctx.options
         self.codes = [c for c in self.ctx.codes if c != 0]
         self.positive = sorted({abs(c) for c in self.codes})
@@ -178,7 +179,7 @@ class Steering:
         zone, weight = self.options.long_clearance_zone, self.options.long_clearance_weight
         if not self.problem.avoids_collisions or weight == 0.0 or zone == 0.0:
             return 0.0
-        near = self.problem.collision.clearance(self.arm.configuration(phi), below=zone)
+        near = self.problem.collision_checker.clearance(self.arm.configuration(phi), below=zone)
         return 0.0 if near is None else weight * max(0.0, zone - near.distance) ** 2
 
     def residual(self, end: RolloutEnd) -> np.ndarray:
@@ -216,9 +217,9 @@ class Steering:
         the planning steps can pass over.
         """
         margin = self.problem.task.collision.collision_margin + COLLISION_SAFETY
-        checker = self.problem.collision if self.problem.avoids_collisions else None
+        checker = self.problem.collision_checker if self.problem.avoids_collisions else None
         try:
-            _, joints = self.problem.integrator.joint_path(segments, start=start)
+            _, joints = self.problem.rollout.joint_path(segments, start=start)
         except SingularPrimitive as e:
             return f"singular {e.primitive}"
         if checker is None:
@@ -302,20 +303,18 @@ class Steering:
                     J[:, col] = (self.residual(self.roll(rest, moved)) - residual) / eps
             except SingularPrimitive:  # a segment ends at a singular configuration: no derivative there
                 break
-            accepted = False
-            for _ in range(4):
-                JtJ = J.T @ J
-                delta = np.linalg.solve(JtJ + damping * (np.trace(JtJ) / k + 1e-12) * np.eye(k), -J.T @ residual)
-                delta /= max(1.0, float(np.abs(delta).max()) / WINDOW_STEP_LIMIT)
+            def accept(delta: np.ndarray, codes=codes, x=x, merit=merit):
+                delta = delta / max(1.0, float(np.abs(delta).max()) / WINDOW_STEP_LIMIT)
                 trial = x + delta
                 trial_codes = [-c if v < 0.0 else c for c, v in zip(codes, trial)]
                 trial_end = self.roll(_segments(trial_codes, np.abs(trial)), base)
                 trial_merit = self.merit(trial_end)
-                if trial_merit < merit:
-                    codes, x, merit, end, accepted = trial_codes, np.abs(trial), trial_merit, trial_end, True
-                    damping = max(damping / 10, 1e-9)
-                    break
-                damping *= 100
+                return (trial_codes, np.abs(trial), trial_merit, trial_end) if trial_merit < merit else None
+
+            step, damping = damped_step(J, residual, damping, accept)
+            accepted = step is not None
+            if accepted:
+                codes, x, merit, end = step
             if not accepted:
                 break
         return _segments(codes, x), merit, end

@@ -1,0 +1,126 @@
+"""``hdc-pin bench planner --sweep``: goals in 10 directions at given distances from the start end effector,
+each plan written and verified independently."""
+
+from __future__ import annotations
+
+import math
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from ..planfile.write import write_plan
+from ..planner import explain, plan
+from ..problem import Problem
+
+#: The ten goal directions (docs/benchmarks.md) around the start end effector (normalised when used).
+SWEEP_DIRECTIONS = ((1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1), (1, 1, 1), (-1, -1, 1), (1, -1, 0), (-1, 1, 0))
+SWEEP_DISTANCES = (0.12, 0.20)
+
+
+def sweep_directions(problem) -> list[np.ndarray]:
+    """Unit goal directions: :data:`SWEEP_DIRECTIONS`, or ten directions in the x-y plane for an arm that holds only z."""
+    if problem.arm.controlled_axes == "xyz":
+        return [np.asarray(d, dtype=float) / np.linalg.norm(d) for d in SWEEP_DIRECTIONS]
+    angles = np.linspace(0.0, 2 * np.pi, len(SWEEP_DIRECTIONS), endpoint=False)
+    return [np.array([np.cos(a), np.sin(a), 0.0]) for a in angles]
+
+
+def bench_sweep(
+    scenario: str | Path,
+    *,
+    distances: tuple[float, ...] = SWEEP_DISTANCES,
+    budget: int | None = None,
+    seed: int = 0,
+    progress=None,
+) -> list[dict]:
+    """Plan to every sweep direction at each distance [m] from the start end effector, and verify each plan.
+
+    Each goal is planned with the scenario's planner options (``budget``
+    replaces ``planner.max_evaluations``), written to a temporary plan file
+    and replayed independently (:func:`hdc_pin.verify.replay_plan`). One row
+    per goal: reached, mode, error [m], segments, arc [rad], evaluations,
+    wall time [s], the verify report's attitude deviation [rad], closest
+    approach [m] and joint-limit margin [rad], and the reason when not reached.
+    """
+    scenario = Path(scenario)
+    problem = Problem.from_scenario(scenario)
+    options = problem.task.planner if budget is None else problem.task.planner.replace(max_evaluations=budget)
+    start = problem.rollout.ee_start_world
+    rows = []
+    with tempfile.TemporaryDirectory() as folder:
+        for distance in distances:
+            for k, direction in enumerate(sweep_directions(problem)):
+                goal = problem.with_goal(start + distance * direction)
+                result = plan(goal, seed=seed, options=options)
+                _, report = write_plan(goal, Path(folder) / f"plan_{k}.json", result.primitives, result.durations)
+                row = {
+                    "scenario": scenario.stem,
+                    "distance": distance,
+                    "direction": [round(float(v), 4) for v in direction],
+                    "reached": bool(result.reached and report["goal_reached"]),
+                    "mode": result.mode,
+                    "error": result.error,
+                    "segments": result.segment_count,
+                    "arc": result.arc,
+                    "evaluations": result.evaluations,
+                    "wall_time": result.wall_time,
+                    "attitude_deviation": report["attitude_deviation_max"],
+                    "collision_distance_min": report["collision_distance_min"],
+                    "joint_limit_margin": report["joint_limit_margin"],
+                    "reason": explain(result, goal),
+                }
+                rows.append(row)
+                if progress:
+                    progress(row)
+    return rows
+
+
+def summarize_sweep(rows: list[dict]) -> list[dict]:
+    """Per scenario and distance: successes, medians of segments, arc and time over the reached goals, worst verify figures."""
+    out = []
+    for key in dict.fromkeys((r["scenario"], r["distance"]) for r in rows):
+        group = [r for r in rows if (r["scenario"], r["distance"]) == key]
+        reached = [r for r in group if r["reached"]]
+        clear = [r["collision_distance_min"] for r in reached if r["collision_distance_min"] is not None]
+        out.append(
+            {
+                "scenario": key[0],
+                "distance": key[1],
+                "goals": len(group),
+                "reached": len(reached),
+                "long_plans": sum(r["mode"] == "long" for r in reached),
+                "median_segments": float(np.median([r["segments"] for r in reached])) if reached else None,
+                "median_arc": float(np.median([r["arc"] for r in reached])) if reached else None,
+                "median_wall_time": float(np.median([r["wall_time"] for r in group])),
+                "max_wall_time": float(np.max([r["wall_time"] for r in group])),
+                "max_attitude_deviation": max((r["attitude_deviation"] or math.inf) for r in reached) if reached else None,
+                "min_clearance": min(clear) if clear else None,
+                "min_joint_limit_margin": min(r["joint_limit_margin"] for r in reached) if reached else None,
+            }
+        )
+    return out
+
+
+def format_sweep_table(summary: list[dict]) -> str:
+    """A plain-text table of :func:`summarize_sweep` rows."""
+    header = (
+        f"{'scenario':20s} {'dist m':>6s} {'reached':>8s} {'long':>5s} {'segs':>6s} {'arc rad':>8s} "
+        f"{'time s':>7s} {'max s':>7s} {'attitude':>9s} {'clear m':>8s}"
+    )
+    lines = [header, "-" * len(header)]
+    for r in summary:
+        def fmt(value, spec):
+            return "-" if value is None else format(value, spec)
+
+        lines.append(
+            f"{r['scenario']:20s} {r['distance']:6.2f} {r['reached']:>4d}/{r['goals']:<3d} {r['long_plans']:5d} "
+            f"{fmt(r['median_segments'], '6.0f')} {fmt(r['median_arc'], '8.1f')} {r['median_wall_time']:7.1f} "
+            f"{r['max_wall_time']:7.1f} {fmt(r['max_attitude_deviation'], '9.1e')} {fmt(r['min_clearance'], '8.4f')}"
+        )
+    lines.append(
+        "reached: goals reached within tolerance (plan and verify); long: of them, long-mode plans; segs, arc: medians "
+        "over the reached goals; time: median and largest wall time of all goals; attitude: largest verify attitude "
+        "deviation; clear: closest approach of two checked bodies (verify, exact below 0.05 m)."
+    )
+    return "\n".join(lines)

@@ -1,0 +1,100 @@
+"""``hdc-pin verify``, ``replay`` and ``figures``: what a plan file shows and proves."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+
+from ..exceptions import ScenarioError
+from .args import check_count, check_threshold
+
+#: Largest ``verify --substeps``: the replay's cost grows with it, its accuracy no longer does.
+MAX_SUBSTEPS = 1000
+
+
+def add_parsers(sub) -> None:
+    """The ``verify``, ``replay`` and ``figures`` subcommands."""
+    p = sub.add_parser("verify", help="replay a plan through the full momentum equations")
+    p.add_argument("plan", type=Path)
+    p.add_argument("--substeps", type=int, default=1, help="Magnus steps per sample interval (default 1)")
+    p.add_argument("--max-attitude-deviation", type=float, help="exit 1 if the attitude deviation exceeds this [rad]")
+    p.add_argument("--max-position-error", type=float, help="exit 1 if the end effector misses the goal by more [m]")
+    p.add_argument(
+        "--min-clearance",
+        type=float,
+        help="exit 1 if two checked collision bodies come closer than this [m] (at most the 0.05 m resolution)",
+    )
+    p.add_argument(
+        "--check-rate-limits",
+        action="store_true",
+        help="exit 1 if a joint velocity exceeds the URDF's limit, also for a plan not timed under limits "
+        "(a timed plan is always checked)",
+    )
+    p.set_defaults(run=run_verify)
+
+    p = sub.add_parser("replay", help="meshcat replay: live in the browser, or a self-contained HTML file")
+    p.add_argument("plan", type=Path)
+    p.add_argument("--html", type=Path, help="write one HTML file that plays offline instead of serving")
+    p.add_argument("--open", action="store_true", help="open the live viewer in a browser")
+    p.add_argument(
+        "--speed",
+        type=float,
+        help="plan seconds per second of playback (default: real time, or faster so that a plan longer than 30 s plays in 30 s)",
+    )
+    p.set_defaults(run=run_replay)
+
+    p = sub.add_parser("figures", help="PNG figures of a plan (the paper's Figs. 1-3 and the attitude deviation)")
+    p.add_argument("plan", type=Path)
+    p.add_argument("--out-dir", required=True, type=Path)
+    p.set_defaults(run=run_figures)
+
+
+def run_verify(args: argparse.Namespace) -> int:
+    """``hdc-pin verify``: print the replay report (JSON); exit 1 when a check fails."""
+    from ..planfile.format import load_plan
+    from ..verify import COLLISION_RESOLUTION, replay_plan
+
+    check_count("--substeps", args.substeps, 1, MAX_SUBSTEPS)
+    check_threshold("--max-attitude-deviation", args.max_attitude_deviation)
+    check_threshold("--max-position-error", args.max_position_error)
+    if args.min_clearance is not None and not (math.isfinite(args.min_clearance) and args.min_clearance <= COLLISION_RESOLUTION):
+        raise ScenarioError("--min-clearance", f"must be finite and <= {COLLISION_RESOLUTION} m, got {args.min_clearance}")
+    plan = load_plan(args.plan)
+    report = replay_plan(plan, substeps=args.substeps).report
+    print(json.dumps(report, indent=2, allow_nan=False))  # non-finite figures are null (listed in non_finite)
+
+    def exceeds(value: float | None, limit: float | None) -> bool:
+        """A check passes only on a finite value within its limit (None: not finite)."""
+        return limit is not None and not (value is not None and value <= limit)
+
+    closest = report["collision_distance_min"]
+    failed = (
+        bool(report["non_finite"])
+        or bool(report["record_mismatches"])
+        or exceeds(report["attitude_deviation_max"], args.max_attitude_deviation)
+        or exceeds(report["end_effector_error_to_goal"], args.max_position_error)
+        or (args.min_clearance is not None and closest is not None and not closest >= args.min_clearance)
+        or (not report["rate_limits_held"] and (report["rate_limits_claimed"] or args.check_rate_limits))
+    )
+    return 1 if failed else 0
+
+
+def run_replay(args: argparse.Namespace) -> int:
+    """``hdc-pin replay``: the HTML file, or the live viewer until Ctrl-C."""
+    from ..present.viewer import replay
+
+    out = replay(args.plan, args.html, open_browser=args.open, speed=args.speed)
+    if out is not None:
+        print(f"wrote {out}")
+    return 0
+
+
+def run_figures(args: argparse.Namespace) -> int:
+    """``hdc-pin figures``: the PNG figures of a plan."""
+    from ..present.figures import write_figures
+
+    for path in write_figures(args.plan, args.out_dir):
+        print(f"wrote {path}")
+    return 0

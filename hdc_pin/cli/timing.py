@@ -1,0 +1,59 @@
+"""``hdc-pin retime`` and ``export``: a plan timed under joint limits, and the files robot stacks load."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from .args import figure, parse_numbers
+
+
+def add_parsers(sub) -> None:
+    """The ``retime`` and ``export`` subcommands."""
+    p = sub.add_parser("retime", help="time a plan rest to rest, time-optimally under joint velocity and acceleration limits")
+    p.add_argument("plan", type=Path)
+    p.add_argument("--out", required=True, type=Path, help="timed plan file to write (JSON)")
+    p.add_argument(
+        "--max-acceleration",
+        help="A or A1,...,An: joint acceleration limits [rad/s^2] (default: the plan's robot.acceleration_limits, else 1.0)",
+    )
+    p.set_defaults(run=run_retime)
+
+    p = sub.add_parser("export", help="export a timed plan: CSV, ROS 2 JointTrajectory YAML (+ base track), or JSON")
+    p.add_argument("plan", type=Path)
+    p.add_argument("--format", required=True, help="csv, ros2 or json")
+    p.add_argument("--out", required=True, type=Path, help="file to write (ros2: also <stem>.base.yaml next to it)")
+    p.set_defaults(run=run_export)
+
+
+def parse_accelerations(text: str) -> float | tuple[float, ...]:
+    """``--max-acceleration A`` or ``A1,...,An`` [rad/s^2] (checked: finite, > 0)."""
+    from ..options import check_max_acceleration
+
+    values = parse_numbers("--max-acceleration", text, "A or A1,...,An in rad/s^2", finite=False)
+    return check_max_acceleration("--max-acceleration", values[0] if len(values) == 1 else list(values))
+
+
+def run_retime(args: argparse.Namespace) -> int:
+    """``hdc-pin retime``: write the plan timed under limits, print its duration and limit ratios."""
+    from ..planfile.retimed import retime_plan
+
+    accelerations = parse_accelerations(args.max_acceleration) if args.max_acceleration is not None else None
+    doc, report = retime_plan(args.plan, args.out, accelerations)
+    timing = doc["timing"]
+    print(
+        f"wrote {args.out}: {timing['duration']:.4g} s (unit rate: {timing['unit_duration']:.4g} s), "
+        f"largest velocity {report['joint_velocity_limit_ratio']:.4g} and acceleration "
+        f"{figure(report['joint_acceleration_limit_ratio'])} of their limits, attitude deviation (replay) "
+        f"{figure(report['attitude_deviation_max'])} rad"
+    )
+    return 0
+
+
+def run_export(args: argparse.Namespace) -> int:
+    """``hdc-pin export``: the files of a timed plan."""
+    from ..timing.export import export_plan
+
+    for path in export_plan(args.plan, args.format, args.out):
+        print(f"wrote {path}")
+    return 0
