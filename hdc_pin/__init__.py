@@ -18,7 +18,6 @@ from .exceptions import (
     SingularPrimitive,
     ViewerError,
 )
-
 from .version import __version__
 
 #: Public name -> the module that defines it. Imported on first use (PEP 562), so that

@@ -29,7 +29,7 @@ from .exceptions import OptionError, ScenarioError
 RATE_MODES = ("unit", "paper")
 TIME_SCALINGS = ("constant", "smooth", "limits")
 DIRECTIONS = ("both", "positive")
-PLANNER_MODES = ("auto", "slots", "long")
+PLANNER_MODES = ("auto", "slots", "long", "optimal")
 #: Rollouts the search may use (:mod:`hdc_pin.rollout.fidelity`).
 SEARCH_ROLLOUTS = ("fast", "fine")
 
@@ -280,8 +280,10 @@ class PlannerOptions(_Options):
         max_time: Wall-time limit of one plan [s] (None: none).
         mode: ``"slots"``: MADS over the ``h`` slots with the structured search
             step; ``"long"``: long-horizon steering from the start
-            (:mod:`hdc_pin.search.steer`); ``"auto"``: slots, and when the slot
-            search stalls short of the goal, steering on from its best plan.
+            (:mod:`hdc_pin.search.steer`); ``"optimal"``: the trajectory optimiser
+            and its realisation by primitives (:mod:`hdc_pin.search.optimal`); ``"auto"``:
+            slots, and when the slot search stalls short of the goal, the optimiser
+            (``optimal = true``), then steering on from the slot search's best plan.
         stall_evaluations: ``auto`` mode: the slot search has stalled when its best
             feasible error has not fallen by 10 % over this many evaluations.
         long_from_slots: ``auto`` mode: steer on from the stalled slot search's best
@@ -312,6 +314,14 @@ class PlannerOptions(_Options):
         long_waypoints: Steering: joint-space waypoints (end effector at the goal) tried when
             the descent on the end-effector error stalls.
         compress: Shorten a long plan once it reaches the goal (:mod:`hdc_pin.search.compress`).
+        optimal: ``auto`` mode: when the slot search stalls, optimise a reactionless path
+            and realise it with primitives (:mod:`hdc_pin.search.optimal`) before steering.
+        optimal_intervals: Intervals of the trajectory optimiser's Hermite-Simpson collocation.
+        optimal_refinements: Times the optimiser is run again with twice the intervals when its
+            realisation misses the goal (the finer path is closer to a truly reactionless one).
+        optimal_clearance: Collision clearance as constraints of the optimiser (a sphere cover,
+            :mod:`hdc_pin.optimal.clearance`); off by default: IPOPT does not yet converge with them
+            in reasonable time (docs/method.md).
         search_rollout: ``"fast"``: the slot search rolls out at the fast fidelity
             (:mod:`hdc_pin.rollout.fidelity`) and the answer again at the task's own
             (``"fine"``), polished there if it misses; ``"fine"``: the search uses the task's own.
@@ -346,6 +356,10 @@ class PlannerOptions(_Options):
     long_waypoints: int = option(4, "planner.long_waypoints", integer(minimum=0))
     compress: bool = option(True, "planner.compress", boolean)
     search_rollout: str = option("fast", "planner.search_rollout", choice(*SEARCH_ROLLOUTS))
+    optimal: bool = option(True, "planner.optimal", boolean)
+    optimal_intervals: int = option(16, "planner.optimal_intervals", integer(minimum=2, maximum=256))
+    optimal_refinements: int = option(1, "planner.optimal_refinements", integer(minimum=0, maximum=4))
+    optimal_clearance: bool = option(False, "planner.optimal_clearance", boolean)
 
 
 def _string(key: str, value: Any) -> str:

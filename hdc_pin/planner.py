@@ -43,6 +43,7 @@ from .search import Counts, Ledger, SearchContext, SearchIdea, build_ideas
 from .search.compress import compress
 from .search.context import Point, point_key
 from .search.neighbourhood import neighbours
+from .search.optimal import OptimalOutcome, plan_optimal
 from .search.polish import polish
 from .search.steer import NO_WAYPOINT, Steering, arc_of
 from .task import PlanningTask
@@ -80,6 +81,11 @@ class PlanResult:
         slot_error: Auto mode: the slot search's best error before steering on [m].
         fidelity_gap: ``search_rollout = "fast"``: distance between the end effector of the
             returned plan at the fast fidelity and at the task's own [m] (None otherwise).
+        continuous_arc: Joint arc of the trajectory optimiser's continuous path to this goal [rad],
+            where the optimal stage ran and the optimiser converged (else None).
+        stages: Wall time of each stage that ran [s]: ``slots``, ``optimiser``, ``realisation``,
+            ``polish``, ``steering``.
+        optimal_reason: Why the optimal stage missed, where it ran and missed.
     """
 
     reached: bool
@@ -105,6 +111,9 @@ class PlanResult:
     compression: dict | None = None
     slot_error: float | None = None
     fidelity_gap: float | None = None
+    continuous_arc: float | None = None
+    stages: dict = field(default_factory=dict)
+    optimal_reason: str | None = None
 
     def result_block(self, reason: str | None = None, **extra) -> dict:
         """The planner's entries of a plan file's ``result`` block (docs/formats.md, "result").
@@ -126,6 +135,9 @@ class PlanResult:
             **({"compression": self.compression} if self.compression else {}),
             **({"fidelity_gap": self.fidelity_gap} if self.fidelity_gap is not None else {}),
             **({"blocked": self.blocked} if self.blocked else {}),
+            **({"continuous_arc": self.continuous_arc} if self.continuous_arc is not None else {}),
+            **({"stages": self.stages} if self.stages else {}),
+            **({"optimal_reason": self.optimal_reason} if self.optimal_reason else {}),
             **({"reason": reason} if reason else {}),
             **extra,
         }
@@ -229,13 +241,36 @@ def plan(
         return _result(ctx, None, c0, x0, stop="unreachable")
     prefix: tuple[Segment, ...] = ()
     slots = None
-    if options.mode != "long":
+    stages: dict[str, float] = {}
+    if options.mode in ("auto", "slots"):
         slots = _plan_slots(ctx, c0, x0, deadline, stall=options.mode == "auto")
+        stages["slots"] = ctx.elapsed
         if slots.reached or options.mode == "slots" or slots.stop in ("max_evaluations", "max_time"):
-            return slots
+            return dataclasses.replace(slots, stages=stages)
         if options.long_from_slots and math.isfinite(slots.error) and slots.violation == 0.0 and slots.colliding_pair is None:
             prefix = tuple(Segment(p, t) for p, t in zip(slots.primitives, slots.durations) if p != 0 and t > 0.0)
-    return _plan_long(ctx, prefix, deadline, slots)
+    optimal = None
+    if options.mode == "optimal" or (options.mode == "auto" and options.optimal):
+        optimal = plan_optimal(ctx, deadline)
+        stages.update(optimal.stages)
+        if optimal.reached or options.mode == "optimal":
+            return _optimal_result(ctx, optimal, stages)
+    t0 = ctx.elapsed
+    steered = _plan_long(ctx, prefix, deadline, slots)
+    stages["steering"] = ctx.elapsed - t0
+    extras = {"stages": stages}
+    if optimal is not None:
+        extras.update(continuous_arc=optimal.continuous_arc, optimal_reason=optimal.reason or None)
+    return dataclasses.replace(steered, **extras)
+
+
+def _optimal_result(ctx: SearchContext, optimal: OptimalOutcome, stages: dict) -> PlanResult:
+    """The plan of the optimal stage (its reason kept when it missed)."""
+    c = tuple(s.primitive for s in optimal.segments) or (0,)
+    x = np.array([s.duration for s in optimal.segments] or [0.0])
+    stop = "target_reached" if optimal.reached else "optimal_missed"
+    extras = {"continuous_arc": optimal.continuous_arc, "stages": stages, "optimal_reason": optimal.reason or None}
+    return _result(ctx, None, c, x, stop, mode="optimal", extras=extras)
 
 
 def _plan_slots(ctx: SearchContext, c0: tuple, x0: np.ndarray, deadline: float | None, stall: bool) -> PlanResult:
@@ -430,6 +465,14 @@ def explain(result: PlanResult, problem: Problem) -> str:
             f"the goal is {distance:.3f} m from the system's fixed centre of mass, farther than the arm can reach "
             f"({reach_bound(problem.arm):.3f} m)"
         )
+    if result.mode == "optimal":
+        return f"optimal stage: {result.optimal_reason or 'the realised path misses the goal'}"
+    why = _explain_search(result, problem)
+    return f"{why}; optimal stage: {result.optimal_reason}" if result.optimal_reason else why
+
+
+def _explain_search(result: PlanResult, problem: Problem) -> str:
+    """Why the slot search or the steering missed."""
     if result.colliding_pair is not None:
         return f"the best path comes closer than the collision margin between {result.colliding_pair[0]} and {result.colliding_pair[1]}"
     reasons = {

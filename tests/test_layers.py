@@ -15,7 +15,6 @@ import sys
 from pathlib import Path
 
 import pytest
-
 from conftest import ROOT
 
 PACKAGE = ROOT / "hdc_pin"
@@ -26,7 +25,7 @@ LAYERS = (
     ("version", "exceptions", "files", "options"),
     ("mads",),
     ("compose", "urdf_cache", "model", "momentum", "primitives", "collision"),
-    ("rollout",),
+    ("rollout", "optimal"),
     ("timing", "timing.limits"),
     ("robot", "task", "scenario"),
     ("planfile", "planfile.format", "planfile.read"),

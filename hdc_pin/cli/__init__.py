@@ -17,8 +17,8 @@ import os
 import sys
 from collections.abc import Sequence
 
-from ..version import __version__
 from ..exceptions import HdcPinError
+from ..version import __version__
 from . import bench, check, plan, reach, timing
 from .args import ArgumentParser
 

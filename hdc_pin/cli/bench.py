@@ -43,6 +43,11 @@ def add_parsers(bench) -> None:
         "each plan verified (default scenarios: the three spatial arms)",
     )
     b.add_argument("--distances", default="0.12,0.20", help="--sweep: comma-separated goal distances [m]")
+    b.add_argument("--configs", type=int, metavar="N", help="random-configuration targets instead: N per arm, each plan verified")
+    b.add_argument("--spread", type=float, default=0.5, help="--configs: configurations within +-SPREAD rad of the start")
+    b.add_argument("--extra-arms", action="store_true", help="--configs: add example-robot-data arms no scenario names")
+    b.add_argument("--mode", choices=("auto", "slots", "long", "optimal"), help="--configs: replaces planner.mode")
+    b.add_argument("--max-time", type=float, help="--configs: replaces planner.max_time [s]")
     b.set_defaults(run=run_bench_planner)
 
 
@@ -73,6 +78,8 @@ def run_bench_planner(args: argparse.Namespace) -> int:
     for name in ("seeds", "targets", "budget", "baseline_targets", "baseline_budget"):
         check_count(f"--{name.replace('_', '-')}", getattr(args, name), 1)
     scenarios = list(args.scenario or [])
+    if args.configs is not None:
+        return _run_configs(args, scenarios)
     if args.spatial or (args.sweep and not scenarios):
         scenarios += list(SPATIAL_SCENARIOS)
     if args.sweep:
@@ -96,4 +103,23 @@ def run_bench_planner(args: argparse.Namespace) -> int:
             progress=_progress,
         )
     print(json.dumps(rows, indent=2) if args.json else format_planner_table(rows))
+    return 0
+
+
+def _run_configs(args: argparse.Namespace, scenarios: list) -> int:
+    """``bench planner --configs N``: random-configuration targets per arm."""
+    from ..bench.configs import SCENARIO_ARMS, bench_configs, extra_arm_problems, format_configs_table, summarize_configs
+    from ..options import check_positive
+    from ..problem import Problem
+    from ..scenario import load_task
+
+    check_count("--configs", args.configs, 1)
+    check_positive("--spread", args.spread)
+    arms = [(Path(s).stem, Problem(load_task(s))) for s in (scenarios or SCENARIO_ARMS)]
+    if args.extra_arms:
+        arms += extra_arm_problems()
+    changes = {k: v for k, v in (("mode", args.mode), ("max_time", args.max_time)) if v is not None}
+    rows = bench_configs(args.configs, spread=args.spread, budget=args.budget, arms=arms, progress=_progress, changes=changes)
+    summary = summarize_configs(rows)
+    print(json.dumps({"goals": rows, "summary": summary}, indent=2) if args.json else format_configs_table(summary))
     return 0

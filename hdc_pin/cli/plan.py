@@ -20,9 +20,9 @@ def add_parsers(sub) -> None:
     p.add_argument("--max-evaluations", type=int, help="evaluation budget (default: the scenario's)")
     p.add_argument(
         "--mode",
-        choices=("auto", "slots", "long"),
-        help="planner: slots (MADS over planner.segments slots), long (long-horizon steering), "
-        "auto (slots, then steering when they stall); default: the scenario's planner.mode",
+        choices=("auto", "slots", "long", "optimal"),
+        help="planner: slots (MADS over planner.segments slots), long (long-horizon steering), optimal (trajectory "
+        "optimiser, realised with primitives), auto (slots, then the optimiser, then steering); default: the scenario's planner.mode",
     )
     p.add_argument("--max-time", type=float, help="wall-time limit of the planner [s] (default: the scenario's planner.max_time)")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")

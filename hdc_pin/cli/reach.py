@@ -33,7 +33,7 @@ def add_reach_parser(sub) -> None:
     goals.add_argument("--targets", type=Path, metavar="FILE", help="goal positions [m] from a CSV (x,y,z) or JSON ([[x,y,z], ...]) file")
     p.add_argument("--seed", type=int, help="base planner seed (default: the scenario's); each goal's seed is derived from it and the goal")
     p.add_argument("--max-evaluations", type=int, help="evaluation budget per goal (default: the scenario's)")
-    p.add_argument("--mode", choices=("auto", "slots", "long"), help="planner mode (default: the scenario's planner.mode)")
+    p.add_argument("--mode", choices=("auto", "slots", "long", "optimal"), help="planner mode (default: the scenario's planner.mode)")
     p.add_argument("--max-time", type=float, help="wall-time limit per goal [s] (default: the scenario's planner.max_time)")
     p.add_argument("--workers", type=int, help="local worker processes (default: one per core)")
     p.add_argument(

@@ -1,0 +1,198 @@
+"""``hdc-pin bench planner --configs N``: random-configuration targets on the scenario arms and on arms no scenario names.
+
+A target is the end effector of a random joint configuration within
+``+-spread`` rad of the start (inside the joint limits by ``2 * limit_margin``
+and clear of collisions by the collision margin): the physics can reach it,
+so a miss is the planner's. Every plan is written and replayed
+independently (:func:`hdc_pin.verify.replay_plan`). One row per target:
+reached, mode, arc, segments, evaluations, the planner's wall time and its
+split by stage, verify's attitude deviation and closest approach.
+
+The extra arms (:data:`EXTRA_ARMS`) are example-robot-data arms that load
+and that no scenario uses, each on a 400 kg, 1 m bus mounted on its top
+face (the Talos arm on a 0.3 m post), all three attitude axes held.
+"""
+
+from __future__ import annotations
+
+import math
+import tempfile
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..planfile.write import write_plan
+from ..planner import explain, plan
+from ..problem import Problem
+from ..robot import Bus, RobotSpec
+from ..scenario import load_task
+from ..task import Goal, PlanningTask
+from . import SCENARIOS
+
+#: The scenario arms of the benchmark (every spatial scenario).
+SCENARIO_ARMS = tuple(SCENARIOS / f"{name}_satellite.toml" for name in ("ur5", "panda", "kinova"))
+#: The bus of the extra arms: 400 kg, a 1 m cube.
+EXTRA_BUS_MASS, EXTRA_BUS_SIZE = 400.0, (1.0, 1.0, 1.0)
+
+
+@dataclass(frozen=True)
+class ExtraArm:
+    """An example-robot-data arm no scenario uses: its name, end-effector frame, start [rad], planned
+    joints (None: all) and the height of its mount above the bus centre [m] (0.5: on the top face)."""
+
+    name: str
+    end_effector: str
+    start: tuple[float, ...]
+    joints: tuple[str, ...] | None = None
+    mount_z: float = 0.5
+
+    def task(self) -> PlanningTask:
+        bus = Bus(mass=EXTRA_BUS_MASS, size=EXTRA_BUS_SIZE, mount_xyz=(0.0, 0.0, self.mount_z))
+        robot = RobotSpec(arm=self.name, end_effector=self.end_effector, base=bus, controlled_axes="xyz", joints=self.joints)
+        return PlanningTask(robot=robot, goal=Goal(offset=(0.0, 0.0, 0.0)), start=self.start)
+
+
+#: Arms no scenario names (documented in docs/benchmarks.md). Each start is the best of 400
+#: random collision-free configurations 0.6 rad inside the limits by the smallest singular
+#: value of ``J* N`` (the end-effector Jacobian on the reactionless null space): where it is
+#: near zero the end effector has a direction that only bracket motion reaches.
+EXTRA_ARMS = (
+    ExtraArm("ur10", "tool0", (0.86, -0.89, 1.93, -1.88, -2.16, -0.53)),
+    ExtraArm("xarm7", "link_eef", (-1.06, 0.58, 0.93, 0.46, -0.9, 2.02, 0.78)),
+    ExtraArm("z1", "gripperStator", (1.59, 0.88, -2.22, -0.6, -0.03, -1.14), joints=("joint1", "joint2", "joint3", "joint4", "joint5", "joint6")),
+    ExtraArm("bravo7_no_ee", "end_effector_ball", (0.54, 1.54, 2.24, -2.51, 0.78, -1.53)),
+    ExtraArm("talos_arm", "gripper_left_motor_single_link", (0.82, 1.66, -1.29, 1.17, -0.53, -0.09),
+             joints=("arm_left_2_joint", "arm_left_3_joint", "arm_left_4_joint", "arm_left_5_joint", "arm_left_6_joint", "arm_left_7_joint"),
+             mount_z=0.8),  # its shoulder link hangs below the mount: on a 0.3 m post
+)  # fmt: skip
+
+
+def random_configuration_targets(problem: Problem, count: int, spread: float = 0.5, seed: int = 0, tries: int = 10000) -> list[np.ndarray]:
+    """End effectors (world frame [m]) of ``count`` random configurations within ``+-spread`` rad of the start.
+
+    Each configuration is kept when it lies ``2 * planner.limit_margin``
+    inside the joint limits and its bodies are clear by the collision margin
+    (:meth:`~hdc_pin.problem.Problem.collides`).
+    """
+    rng = np.random.default_rng(seed)
+    arm, margin = problem.arm, 2 * problem.task.planner.limit_margin
+    targets: list[np.ndarray] = []
+    for _ in range(tries):
+        if len(targets) == count:
+            break
+        phi = problem.start + rng.uniform(-spread, spread, size=arm.n)
+        if np.any(arm.limit_margin(phi) < margin) or problem.collides(phi):
+            continue
+        targets.append(problem.rollout.ee_and_base_in_world(phi)[0])
+    return targets
+
+
+def extra_arm_problems() -> list[tuple[str, Problem]]:
+    """``(name, problem)`` of :data:`EXTRA_ARMS`."""
+    return [(extra.name, Problem(extra.task())) for extra in EXTRA_ARMS]
+
+
+def arm_problems(include_extra: bool = True) -> list[tuple[str, Problem]]:
+    """``(name, problem)`` of every benchmark arm: the spatial scenarios, then :data:`EXTRA_ARMS`."""
+    out = [(path.stem, Problem(load_task(path))) for path in SCENARIO_ARMS]
+    return out + (extra_arm_problems() if include_extra else [])
+
+
+def bench_configs(
+    count: int,
+    *,
+    spread: float = 0.5,
+    budget: int | None = None,
+    seed: int = 0,
+    arms: list[tuple[str, Problem]] | None = None,
+    progress: Callable[[dict], None] | None = None,
+    changes: dict | None = None,
+) -> list[dict]:
+    """Plan ``count`` random-configuration targets per arm with each arm's planner options (``budget``
+    and ``changes`` replacing fields), verify each plan."""
+    rows = []
+    with tempfile.TemporaryDirectory() as folder:
+        for name, problem in arms if arms is not None else arm_problems():
+            options = problem.task.planner.replace(**(changes or {}))
+            if budget is not None:
+                options = options.replace(max_evaluations=budget)
+            for k, target in enumerate(random_configuration_targets(problem, count, spread, seed)):
+                goal = problem.with_goal(target)
+                result = plan(goal, seed=seed, options=options)
+                _, report = write_plan(goal, Path(folder) / f"{name}_{k}.json", result.primitives, result.durations)
+                row = {
+                    "arm": name,
+                    "target": k,
+                    "distance": float(np.linalg.norm(target - problem.rollout.ee_start_world)),
+                    "reached": bool(result.reached and report["goal_reached"]),
+                    "mode": result.mode,
+                    "error": result.error if math.isfinite(result.error) else None,
+                    "segments": result.segment_count,
+                    "arc": result.arc,
+                    "continuous_arc": result.continuous_arc,
+                    "evaluations": result.evaluations,
+                    "wall_time": result.wall_time,
+                    "stages": dict(result.stages),
+                    "attitude_deviation": report["attitude_deviation_max"],
+                    "collision_distance_min": report["collision_distance_min"],
+                    "reason": explain(result, goal),
+                }
+                rows.append(row)
+                if progress:
+                    progress(row)
+    return rows
+
+
+def summarize_configs(rows: list[dict]) -> list[dict]:
+    """Per arm: reached share, medians of arc, of arc against the continuous optimum, segments and time; worst figures."""
+    out = []
+    for arm in dict.fromkeys(r["arm"] for r in rows):
+        group = [r for r in rows if r["arm"] == arm]
+        reached = [r for r in group if r["reached"]]
+        ratios = [r["arc"] / r["continuous_arc"] for r in reached if r["continuous_arc"]]
+        stages = sorted({s for r in group for s in r["stages"]})
+        out.append(
+            {
+                "arm": arm,
+                "targets": len(group),
+                "reached": len(reached),
+                "median_arc": float(np.median([r["arc"] for r in reached])) if reached else None,
+                "median_arc_ratio": float(np.median(ratios)) if ratios else None,
+                "max_arc_ratio": float(np.max(ratios)) if ratios else None,
+                "median_segments": float(np.median([r["segments"] for r in reached])) if reached else None,
+                "median_wall_time": float(np.median([r["wall_time"] for r in group])),
+                "median_stage_time": {s: float(np.median([r["stages"].get(s, 0.0) for r in group])) for s in stages},
+                "max_attitude_deviation": max((r["attitude_deviation"] or math.inf) for r in reached) if reached else None,
+                "min_clearance": min((r["collision_distance_min"] for r in reached if r["collision_distance_min"] is not None), default=None),
+            }
+        )
+    return out
+
+
+def format_configs_table(summary: list[dict]) -> str:
+    """A plain-text table of :func:`summarize_configs` rows."""
+    header = (
+        f"{'arm':18s} {'reached':>8s} {'arc rad':>8s} {'x opt':>6s} {'max x':>6s} {'segs':>5s} {'time s':>7s} "
+        f"{'attitude':>9s} {'clear m':>8s}  stages (median s)"
+    )
+    lines = [header, "-" * len(header)]
+
+    def fmt(value, spec):
+        return "-" if value is None else format(value, spec)
+
+    for r in summary:
+        stages = ", ".join(f"{k} {v:.2f}" for k, v in r["median_stage_time"].items())
+        lines.append(
+            f"{r['arm']:18s} {r['reached']:>4d}/{r['targets']:<3d} {fmt(r['median_arc'], '8.2f')} {fmt(r['median_arc_ratio'], '6.2f')} "
+            f"{fmt(r['max_arc_ratio'], '6.2f')} {fmt(r['median_segments'], '5.0f')} {r['median_wall_time']:7.2f} "
+            f"{fmt(r['max_attitude_deviation'], '9.1e')} {fmt(r['min_clearance'], '8.4f')}  {stages}"
+        )
+    lines.append(
+        "reached: targets reached within tolerance (plan and verify); arc: median joint arc of the reached plans; x opt, max x: "
+        "median and largest arc against the continuous optimum of the same goal (the trajectory optimiser's, where it ran); "
+        "segs: median segments; time: median planner wall time; attitude: largest verify attitude deviation; clear: closest "
+        "approach of two checked bodies (verify)."
+    )
+    return "\n".join(lines)

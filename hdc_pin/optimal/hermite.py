@@ -1,0 +1,210 @@
+"""Reactionless point-to-point paths by Hermite-Simpson collocation (CasADi + IPOPT).
+
+The midpoint rule holds ``H_held(phi) qdot = 0`` at one point of each
+straight chord between knots. A straight chord is never reactionless, and
+the optimum exploits that: with few intervals it is shorter than any truly
+reactionless path, and a path that follows the primitives' fields cannot
+follow it. Here the path between knots is the cubic Hermite polynomial of
+the knots ``phi_k`` and their rates ``v_k`` (both variables), and the
+reactionless condition holds at the knots and at every interval's middle:
+
+    H_held(phi_k) v_k = 0                         k = 0 .. N
+    H_held(phi_m) v_m = 0                         (the middle of interval k)
+    phi_m = (phi_k + phi_k+1) / 2 + h (v_k - v_k+1) / 8
+    v_m   = 3 (phi_k+1 - phi_k) / (2 h) - (v_k + v_k+1) / 4
+
+so the base angular velocity ``-H_b^-1 H_bm qdot`` of the cubic vanishes at
+three points of every interval, and its integral, the attitude change, is
+zero to Simpson's rule (error of the order of ``h^5`` per interval). Then
+
+    c_0 + r(phi_N) = p_goal,     lower + margin <= phi_k <= upper - margin,
+
+and the objective is the energy ``integral |qdot|^2 dt`` of the cubics, by
+the 3-point Gauss-Legendre rule (exact for them; for a fixed duration, the
+energy's minimum is the arc's at constant speed). No joint moves more than
+:data:`MAX_CHORD` between knots, nor faster than that per interval at one:
+between its collocation points nothing holds the cubic to the constraint,
+and unbounded it swings there.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from ..exceptions import OptionError
+from ..model import FloatingArm
+from .ik import solve_ik
+from .symbolic import SymbolicArm, symbolic_arm
+
+#: A solution counts only if its end effector is this close to the goal [m].
+GOAL_TOL = 1e-6
+#: Largest motion of a joint between two knots, and (times N) largest knot rate [rad]: keeps
+#: the cubic from swinging between its collocation points, where nothing is checked.
+MAX_CHORD = 1.0
+#: Gauss-Legendre 3-point rule on [0, 1]: (node, weight).
+GAUSS_3 = ((0.5 - 0.1 * 15**0.5, 5 / 18), (0.5, 8 / 18), (0.5 + 0.1 * 15**0.5, 5 / 18))
+
+
+def _hermite_rate(p0, p1, v0, v1, h: float, s: float):
+    """Rate of the cubic Hermite interpolant at ``s`` in [0, 1] of an interval of length ``h``."""
+    d00, d10, d01, d11 = 6 * s**2 - 6 * s, 3 * s**2 - 4 * s + 1, -6 * s**2 + 6 * s, 3 * s**2 - 2 * s
+    return (d00 * p0 + d01 * p1) / h + d10 * v0 + d11 * v1
+
+
+@dataclass(frozen=True, eq=False)
+class HermitePath:
+    """A Hermite-Simpson optimum.
+
+    Attributes:
+        success: IPOPT converged, the goal reached (``<= GOAL_TOL``), within the bounds.
+        joints: (N+1, n) knots [rad]; ``joints[0]`` is the start.
+        rates: (N+1, n) knot rates [rad per unit time] (the duration is 1).
+        arc: Joint arc of the cubic path over a dense resampling [rad].
+        status: IPOPT's return status.
+        iterations: IPOPT iterations.
+        solve_time: Wall time of the solve [s].
+    """
+
+    success: bool
+    joints: np.ndarray
+    rates: np.ndarray
+    arc: float
+    status: str
+    iterations: int
+    solve_time: float
+
+    def dense(self, per_interval: int = 4) -> np.ndarray:
+        """The cubic path at ``per_interval`` points per interval ((N per_interval + 1, n))."""
+        return hermite_dense(self.joints, self.rates, per_interval)
+
+
+def hermite_dense(joints: np.ndarray, rates: np.ndarray, per_interval: int) -> np.ndarray:
+    """Cubic Hermite samples of knots (N+1, n) with rates (N+1, n), ``h = 1/N``."""
+    N = len(joints) - 1
+    h = 1.0 / N
+    s = np.linspace(0.0, 1.0, per_interval + 1)[:-1]
+    h00, h10, h01, h11 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s, -2 * s**3 + 3 * s**2, s**3 - s**2
+    out = []
+    for k in range(N):
+        p0, p1, v0, v1 = joints[k], joints[k + 1], rates[k], rates[k + 1]
+        out.append(h00[:, None] * p0 + h10[:, None] * h * v0 + h01[:, None] * p1 + h11[:, None] * h * v1)
+    out.append(joints[-1][None])
+    return np.vstack(out)
+
+
+class HermiteOptimizer:
+    """The Hermite-Simpson NLP of one arm, built once and solved for any start and goal.
+
+    Args:
+        arm: The floating arm.
+        intervals: Number ``N`` of intervals.
+        limit_margin: Knots stay this far inside the joint limits [rad].
+        tol: IPOPT's tolerance.
+        max_iter: IPOPT's iteration limit.
+        hessian: ``"exact"`` or ``"limited-memory"``.
+        chain: A symbolic arm to reuse.
+        max_chord: Largest joint motion between knots [rad] (:data:`MAX_CHORD`).
+        clearance: ``phi -> g`` clearance constraints (``>= 0`` when clear;
+            :func:`hdc_pin.optimal.clearance.clearance_constraints`), held at the
+            knots (a row the start already misses may not get worse there); None:
+            collisions are not constraints.
+    """
+
+    def __init__(
+        self,
+        arm: FloatingArm,
+        intervals: int = 12,
+        limit_margin: float = 0.02,
+        tol: float = 1e-9,
+        max_iter: int = 500,
+        hessian: str = "exact",
+        chain: SymbolicArm | None = None,
+        max_chord: float = MAX_CHORD,
+        clearance: ca.Function | None = None,
+    ) -> None:
+        if not isinstance(intervals, int) or intervals < 1:
+            raise OptionError("optimal.intervals", f"must be an integer >= 1, got {intervals!r}")
+        t0 = time.perf_counter()
+        self.arm, self.intervals, self.max_chord = arm, intervals, float(max_chord)
+        self.chain = chain if chain is not None else symbolic_arm(arm)
+        n, N = arm.n, intervals
+        self.lower = np.where(np.isfinite(arm.lower), arm.lower + limit_margin, -np.inf)
+        self.upper = np.where(np.isfinite(arm.upper), arm.upper - limit_margin, np.inf)
+        f_H = ca.Function("H_held", [self.chain.phi], [self.chain.H_held])
+        self._f_c = ca.Function("c", [self.chain.phi], [self.chain.com])
+        rng = np.random.default_rng(0)
+        lo, hi = np.where(np.isfinite(self.lower), self.lower, -np.pi), np.where(np.isfinite(self.upper), self.upper, np.pi)
+        scale = float(np.median([np.linalg.norm(self.chain.coupling(rng.uniform(lo, hi))) for _ in range(16)]))
+        X = ca.SX.sym("X", n, N)  # phi_1 .. phi_N
+        V = ca.SX.sym("V", n, N + 1)  # v_0 .. v_N
+        P = ca.SX.sym("P", n + 3)  # start, target r*
+        knots = ca.horzcat(P[:n], X)
+        h = 1.0 / N
+        g, energy, chords = [], 0, []
+        for k in range(N + 1):
+            g.append(ca.mtimes(f_H(knots[:, k]), V[:, k]) / scale)
+        for k in range(N):
+            p0, p1, v0, v1 = knots[:, k], knots[:, k + 1], V[:, k], V[:, k + 1]
+            pm = 0.5 * (p0 + p1) + h * (v0 - v1) / 8
+            vm = 1.5 * (p1 - p0) / h - 0.25 * (v0 + v1)
+            g.append(ca.mtimes(f_H(pm), vm) / scale)
+            for s_k, w_k in GAUSS_3:  # |v|^2 of the cubic is a quartic: the 3-point rule is exact
+                v = _hermite_rate(p0, p1, v0, v1, h, s_k)
+                energy += h * w_k * ca.sumsqr(v)
+            chords.append(p1 - p0)
+        g.append(self.chain.f_r(knots[:, N]) - P[n:])
+        self._equalities = sum(int(e.numel()) for e in g)
+        g += chords
+        self._clearances, self._clearance = 0, clearance
+        if clearance is not None:  # at the knots
+            for k in range(1, N + 1):
+                rows = clearance(knots[:, k])
+                self._clearances += int(rows.numel())
+                g.append(rows)
+        opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.tol": tol,
+                "ipopt.constr_viol_tol": tol, "ipopt.max_iter": max_iter}  # fmt: skip
+        if hessian == "limited-memory":
+            opts["ipopt.hessian_approximation"] = "limited-memory"
+        nlp = {"x": ca.vertcat(ca.vec(X), ca.vec(V)), "p": P, "f": energy, "g": ca.vertcat(*g)}
+        self.solver = ca.nlpsol("hermite", "ipopt", nlp, opts)
+        self.build_time = time.perf_counter() - t0
+
+    def solve(self, start: np.ndarray, goal: np.ndarray, guess: np.ndarray | None = None) -> HermitePath:
+        """Optimise from ``start`` (n,) to the world point ``goal`` (3,); ``guess`` a joint path (K, n) or None (a line to IK)."""
+        n, N = self.arm.n, self.intervals
+        start = np.asarray(start, dtype=float)
+        c0 = np.asarray(self._f_c(start)).ravel()
+        target = np.asarray(goal, dtype=float) - c0
+        if guess is None:
+            end, _ = solve_ik(self.chain, target, start, self.lower, self.upper)
+            path = start + np.linspace(0.0, 1.0, N + 1)[:, None] * (end - start)
+        else:
+            from .collocation import resample_path
+
+            path = resample_path(np.asarray(guess, dtype=float), N + 1)
+        path = np.clip(path, self.lower, self.upper)
+        path[0] = start
+        rates = np.gradient(path, 1.0 / N, axis=0)
+        x0 = np.concatenate([path[1:].ravel(), rates.ravel()])
+        v_max = self.max_chord / (1.0 / N)  # a knot rate moves no joint more than a chord in one interval
+        lbx = np.concatenate([np.tile(self.lower, N), np.full(n * (N + 1), -v_max)])
+        ubx = np.concatenate([np.tile(self.upper, N), np.full(n * (N + 1), v_max)])
+        t0 = time.perf_counter()
+        # a clearance the start already misses (the sphere cover is coarser than the geometry) may not get worse
+        relaxed = np.zeros(0) if self._clearance is None else np.minimum(0.0, np.asarray(self._clearance(start)).ravel())
+        lbg = np.concatenate([np.zeros(self._equalities), np.full(n * N, -self.max_chord), np.tile(relaxed, N)])
+        ubg = np.concatenate([np.zeros(self._equalities), np.full(n * N, self.max_chord), np.full(self._clearances, np.inf)])
+        sol = self.solver(x0=x0, p=np.concatenate([start, target]), lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        stats = self.solver.stats()
+        x = np.asarray(sol["x"]).ravel()
+        joints = np.vstack([start, x[: n * N].reshape(N, n)])
+        rates = x[n * N :].reshape(N + 1, n)
+        error = float(np.linalg.norm(c0 + self.chain.r_value(joints[-1]) - goal))
+        dense = hermite_dense(joints, rates, 8)
+        arc = float(np.linalg.norm(np.diff(dense, axis=0), axis=1).sum())
+        success = stats["return_status"] == "Solve_Succeeded" and error <= GOAL_TOL
+        return HermitePath(success, joints, rates, arc, stats["return_status"], int(stats["iter_count"]), time.perf_counter() - t0)

@@ -1,0 +1,322 @@
+"""An exactly reactionless joint path from an optimised one, and its attitude drift measured independently.
+
+The collocation path (:mod:`.collocation`) is reactionless only at its
+collocation points. :func:`realise` turns it into a path that is
+reactionless at every instant: on each interval the joints follow the
+projected flow
+
+    qdot = P(phi) v_k,   P = I - H^T (H H^T)^-1 H,  H = H_held(phi)
+
+(RK4 at small steps, so ``H_held qdot = 0`` at every stage), and a
+multiple-shooting Gauss-Newton adjusts the knots and the rates ``v_k`` until
+the pieces join and the end effector sits on the goal (see :func:`realise`).
+
+:func:`attitude_deviation` is the independent check: it interpolates the
+samples by cubic Hermite pieces (positions and rates), evaluates the base
+angular velocity from *all six* momentum rows with Pinocchio,
+
+    [v_b, w_b] = -A_g[:, :6]^-1 A_g[:, arm] qdot       (solve_base_twist)
+
+at two Gauss points per sub-step and integrates ``R' = R [w_b]_x`` on SO(3)
+(``R <- R exp(h (w_1 + w_2) / 2)``, error ``O(|w| h^3)`` per step); the
+deviation is ``|log R(t)|`` [rad].
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from ..exceptions import OptionError
+from ..model import FloatingArm, ee_and_com_in_base
+from ..momentum import compute_base_and_coupling_inertia, solve_base_twist
+from .collocation import OptimalPath
+from .symbolic import SymbolicArm, symbolic_arm
+
+
+@dataclass(frozen=True, eq=False)
+class Piece:
+    """A smooth stretch of a path: samples with their rates (the rate may jump between pieces).
+
+    Attributes:
+        times: (K,) [s]. joints: (K, n) [rad]. rates: (K, n) [rad/s].
+    """
+
+    times: np.ndarray
+    joints: np.ndarray
+    rates: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class Realisation:
+    """The exactly reactionless path and what it cost.
+
+    Attributes:
+        pieces: The smooth pieces, one per optimiser interval, then one per correction.
+        ee_error_before: End-effector distance to the goal of the optimiser's knots [m].
+        ee_error: Of the realised path [m].
+        iterations: Gauss-Newton steps made.
+        max_gap: Largest jump ``|Phi_k - phi_{k+1}|`` left between pieces [rad].
+        knot_deviation: ``max_k |phi_k - phi_k(optimiser)|`` (largest entry) [rad].
+        reactionless_residual: ``max |H_held qdot|`` over the samples [kg m^2/s].
+    """
+
+    pieces: tuple[Piece, ...]
+    ee_error_before: float
+    ee_error: float
+    iterations: int
+    max_gap: float
+    knot_deviation: float
+    reactionless_residual: float
+
+    @property
+    def joints(self) -> np.ndarray:
+        """(M, n) every sample, piece boundaries once."""
+        return np.vstack([self.pieces[0].joints] + [p.joints[1:] for p in self.pieces[1:]])
+
+    @property
+    def times(self) -> np.ndarray:
+        """(M,) the sample times [s]."""
+        return np.concatenate([self.pieces[0].times] + [p.times[1:] for p in self.pieces[1:]])
+
+    @property
+    def rates(self) -> np.ndarray:
+        """(M, n) rates at the samples [rad/s] (at a piece boundary, the earlier piece's end)."""
+        return np.vstack([self.pieces[0].rates] + [p.rates[1:] for p in self.pieces[1:]])
+
+    @property
+    def arc(self) -> float:
+        """Joint arc of the samples [rad]."""
+        return float(np.linalg.norm(np.diff(self.joints, axis=0), axis=1).sum())
+
+
+class _Field:
+    """Pinocchio evaluations of ``H_held``, the projection and the end effector (one data object)."""
+
+    def __init__(self, arm: FloatingArm) -> None:
+        self.arm, self.data = arm, arm.create_data()
+        self.rows = [r - 3 for r in arm.controlled_rows]
+        self.q = arm.q_reference.copy()
+
+    def coupling(self, phi: np.ndarray) -> np.ndarray:
+        _, H = compute_base_and_coupling_inertia(self.arm, self.data, self.arm.configuration(phi, out=self.q))
+        return H[self.rows]
+
+    def project(self, phi: np.ndarray, v: np.ndarray) -> np.ndarray:
+        H = self.coupling(phi)
+        return v - H.T @ np.linalg.solve(H @ H.T, H @ v)
+
+    def projector(self, phi: np.ndarray) -> np.ndarray:
+        H = self.coupling(phi)
+        return np.eye(len(phi)) - H.T @ np.linalg.solve(H @ H.T, H)
+
+    def end_effector(self, phi: np.ndarray, c0: np.ndarray) -> np.ndarray:
+        ee, c = ee_and_com_in_base(self.arm, self.data, self.arm.configuration(phi, out=self.q))
+        return c0 + ee - c
+
+
+def _rk4_piece(field: _Field, phi: np.ndarray, t0: float, duration: float, steps: int, rate) -> Piece:
+    """Integrate ``qdot = rate(t, phi)`` over ``[t0, t0 + duration]`` in ``steps`` RK4 steps."""
+    h = duration / steps
+    times, joints, rates = [t0], [phi.copy()], [rate(t0, phi)]
+    for i in range(steps):
+        t = t0 + i * h
+        k1 = rates[-1]
+        k2 = rate(t + h / 2, phi + h / 2 * k1)
+        k3 = rate(t + h / 2, phi + h / 2 * k2)
+        k4 = rate(t + h, phi + h * k3)
+        phi = phi + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        times.append(t + h)
+        joints.append(phi.copy())
+        rates.append(rate(t + h, phi))
+    return Piece(np.array(times), np.array(joints), np.array(rates))
+
+
+def _segment(field: _Field, phi: np.ndarray, v: np.ndarray, t0: float, dt: float, steps: int) -> Piece:
+    """The projected flow ``qdot = P(phi) v`` from ``phi`` over ``[t0, t0 + dt]`` (RK4, ``steps`` steps)."""
+    return _rk4_piece(field, phi, t0, dt, steps, lambda t, x: field.project(x, v))
+
+
+def realise(
+    arm: FloatingArm,
+    path: OptimalPath,
+    goal: np.ndarray,
+    max_step: float = 0.01,
+    tol: float = 1e-10,
+    max_iterations: int = 20,
+    reuse: int = 3,
+    chain: SymbolicArm | None = None,
+) -> Realisation:
+    """Close the optimised path into an exactly reactionless one by multiple-shooting Newton.
+
+    Unknowns: knots ``phi_1 .. phi_N`` and constant ambient rates ``v_k``; on
+    interval ``k`` the path is the projected flow ``Phi_k = flow of P(phi) v_k``
+    from ``phi_k`` (reactionless at every instant, RK4). Residuals: the gaps
+    ``Phi_k(phi_k, v_k) - phi_{k+1}`` and the end-effector error ``c_0 +
+    r(phi_N) - p_goal``. Each Gauss-Newton step takes the least-norm correction
+    of the linearised residuals (finite-difference blocks ``dPhi/dphi``,
+    ``dPhi/dv`` from a coarser RK4, ``h dv`` weighted like ``dphi``, reused for a
+few steps), halved until the residual drops. The rates start at the chords
+``(phi_{k+1} - phi_k) / h`` (the optimiser's rates for degree 1).
+
+    Chaining the flow from the start instead (open loop) does not work: the
+    projected flow amplifies deviations by up to ~1.6 per 0.04 rad of UR5 joint
+    motion (``H_held`` has a small singular value, ~0.03 of the largest, so its
+    null space turns fast), and the chained path drifts by 0.3 rad in 1.3 rad.
+
+    Args:
+        arm: The floating arm.
+        path: The optimiser's result (knots, times).
+        goal: (3,) end-effector goal, world frame [m].
+        max_step: Largest joint motion of one RK4 step [rad] (at least 4 steps per interval).
+        tol: Stop when every gap [rad] and the end-effector error [m] are below it.
+        max_iterations: Most Gauss-Newton steps.
+        reuse: Steps made with one Jacobian (rebuilt early when a step fails).
+        chain: The symbolic arm (for ``J = dr/dphi``); built from ``arm`` by default.
+
+    Raises:
+        OptionError: Bad step or tolerance.
+    """
+    if not max_step > 0.0 or not tol > 0.0:
+        raise OptionError("optimal.realise", "max_step and tol must be > 0")
+    chain = chain if chain is not None else symbolic_arm(arm)
+    field = _Field(arm)
+    goal = np.asarray(goal, dtype=float)
+    knots, times = path.joints.copy(), path.times
+    N, n = len(knots) - 1, arm.n
+    dts = np.diff(times)
+    rates = np.diff(knots, axis=0) / dts[:, None]
+    steps = [max(4, math.ceil(float(np.linalg.norm(knots[k + 1] - knots[k])) / max_step)) for k in range(N)]
+    c0 = ee_and_com_in_base(arm, field.data, arm.configuration(knots[0]))[1]  # the start CoM (world = start base)
+
+    def jacobian(phis: np.ndarray, vs: np.ndarray) -> np.ndarray:
+        coarse = [max(4, s // 3) for s in steps]  # a cheaper integrator for the derivatives only
+        return _shooting_jacobian(field, chain, phis, vs, dts, coarse)
+
+    def residual(phis: np.ndarray, vs: np.ndarray) -> np.ndarray:
+        ends = [_segment(field, phis[k], vs[k], 0.0, dts[k], steps[k]).joints[-1] for k in range(N)]
+        gaps = np.array(ends) - phis[1:]
+        return np.concatenate([gaps.ravel(), field.end_effector(phis[-1], c0) - goal])
+
+    res = residual(knots, rates)
+    before = float(np.linalg.norm(res[-3:]))
+    iterations, A, age = 0, None, 0
+    while np.abs(res).max() > tol and iterations < max_iterations:
+        iterations += 1
+        if A is None or age >= reuse:
+            A, age = jacobian(knots, rates), 0
+        age += 1
+        delta = np.linalg.lstsq(A, -res, rcond=None)[0]
+        step = 1.0
+        while step > 1e-3:
+            trial_knots = knots.copy()
+            trial_knots[1:] += step * delta[: N * n].reshape(N, n)
+            trial_rates = rates + step * delta[N * n :].reshape(N, n) / dts[:, None]
+            trial = residual(trial_knots, trial_rates)
+            if np.linalg.norm(trial) < np.linalg.norm(res):
+                knots, rates, res = trial_knots, trial_rates, trial
+                break
+            step /= 2.0
+        else:
+            if age == 1:
+                break
+            A = None  # a stale Jacobian failed: rebuild it
+    pieces = tuple(_segment(field, knots[k], rates[k], times[k], dts[k], steps[k]) for k in range(N))
+    gaps = res[: N * n].reshape(N, n)
+    reactionless = max(float(np.abs(field.coupling(x) @ r).max()) for p in pieces for x, r in zip(p.joints, p.rates))
+    return Realisation(
+        pieces=pieces,
+        ee_error_before=before,
+        ee_error=float(np.linalg.norm(res[-3:])),
+        iterations=iterations,
+        max_gap=float(np.abs(gaps).max()),
+        knot_deviation=float(np.abs(knots - path.joints).max()),
+        reactionless_residual=reactionless,
+    )
+
+
+def _shooting_jacobian(
+    field: _Field, chain: SymbolicArm, knots: np.ndarray, rates: np.ndarray, dts: np.ndarray, steps: Sequence[int]
+) -> np.ndarray:
+    """Finite-difference Jacobian of the shooting residuals, columns ``dphi_1..N, h dv_0..N-1``."""
+    N, n = len(knots) - 1, knots.shape[1]
+    A = np.zeros((N * n + 3, 2 * N * n))
+    eps = 1e-7
+    for k in range(N):
+        base = _segment(field, knots[k], rates[k], 0.0, dts[k], steps[k]).joints[-1]
+        rows = slice(k * n, (k + 1) * n)
+        for i in range(n):
+            e = np.zeros(n)
+            e[i] = eps
+            if k > 0:
+                moved = _segment(field, knots[k] + e, rates[k], 0.0, dts[k], steps[k]).joints[-1]
+                A[rows, (k - 1) * n + i] = (moved - base) / eps
+            moved = _segment(field, knots[k], rates[k] + e / dts[k], 0.0, dts[k], steps[k]).joints[-1]
+            A[rows, N * n + k * n + i] = (moved - base) / eps
+        A[rows, k * n : (k + 1) * n] -= np.eye(n)
+    A[N * n :, (N - 1) * n : N * n] = chain.jacobian(knots[-1])
+    return A
+
+
+@dataclass(frozen=True)
+class AttitudeCheck:
+    """Base attitude along a path, integrated from the six momentum rows.
+
+    Attributes:
+        max_deviation: ``max_t |log R(t)|`` [rad].
+        final_deviation: ``|log R(t_end)|`` [rad].
+        final_rotation: (3,) ``log R(t_end)`` in the base frame [rad].
+        evaluations: Number of base-twist solves.
+    """
+
+    max_deviation: float
+    final_deviation: float
+    final_rotation: np.ndarray
+    evaluations: int
+
+
+def attitude_deviation(arm: FloatingArm, pieces: Sequence[Piece], substeps: int = 1) -> AttitudeCheck:
+    """Integrate the base attitude along cubic-Hermite pieces (see the module docstring).
+
+    Args:
+        arm: The floating arm.
+        pieces: Smooth pieces of samples and rates (a :class:`Realisation`'s, or
+            :func:`linear_pieces` of an optimiser path).
+        substeps: Sub-steps per sample interval (2 Gauss points each).
+    """
+    data, q = arm.create_data(), arm.q_reference.copy()
+    gauss = (0.5 - math.sqrt(3) / 6, 0.5 + math.sqrt(3) / 6)
+    R, worst, count = np.eye(3), 0.0, 0
+    for piece in pieces:
+        for i in range(len(piece.times) - 1):
+            dt = piece.times[i + 1] - piece.times[i]
+            p0, p1 = piece.joints[i], piece.joints[i + 1]
+            m0, m1 = piece.rates[i] * dt, piece.rates[i + 1] * dt
+            for j in range(substeps):
+                omega = np.zeros(3)
+                for g in gauss:
+                    s = (j + g) / substeps
+                    h00, h10, h01, h11 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s, -2 * s**3 + 3 * s**2, s**3 - s**2
+                    d00, d10, d01, d11 = 6 * s**2 - 6 * s, 3 * s**2 - 4 * s + 1, -6 * s**2 + 6 * s, 3 * s**2 - 2 * s
+                    phi = h00 * p0 + h10 * m0 + h01 * p1 + h11 * m1
+                    qdot = (d00 * p0 + d10 * m0 + d01 * p1 + d11 * m1) / dt
+                    omega += solve_base_twist(arm, data, arm.configuration(phi, out=q), qdot)[3:]
+                    count += 1
+                R = R @ pin.exp3(omega * dt / substeps / 2)
+                worst = max(worst, float(np.linalg.norm(pin.log3(R))))
+    final = np.asarray(pin.log3(R)).copy()
+    return AttitudeCheck(worst, float(np.linalg.norm(final)), final, count)
+
+
+def path_pieces(path: OptimalPath, per_interval: int = 32) -> tuple[Piece, ...]:
+    """The optimiser's polynomial intervals as pieces (samples and rates), for :func:`attitude_deviation`."""
+    times, joints, rates = path.sample(per_interval)
+    m = per_interval
+    return tuple(
+        Piece(times[k * m : (k + 1) * m + 1], joints[k * m : (k + 1) * m + 1], rates[k * m : (k + 1) * m + 1])
+        for k in range(len(path.joints) - 1)
+    )

@@ -1,0 +1,155 @@
+"""The planner's optimal stage: a near-shortest reactionless path, realised with primitives.
+
+1. **Optimise** (:class:`hdc_pin.optimal.hermite.HermiteOptimizer`, CasADi and
+   IPOPT): the joint path of least energy whose rates are reactionless at
+   every collocation point, end effector at the goal, joints within the
+   limits. Built once per arm and number of intervals, kept with the problem
+   (its copies for other goals share it).
+2. **Realise** (:func:`hdc_pin.search.track.track_path`): the path followed by
+   single primitives, each step a symmetric composition of the least-arc
+   split of the path's displacement.
+3. **Polish** (:func:`hdc_pin.search.track.polish_sequence`): every duration
+   moved to the goal, then the arc shortened at the goal.
+
+The plan is then checked as any other, at the task's own rollout, from the
+start: goal within the target, joint-limit margin, collisions
+(:meth:`SearchContext.answer`). When the realisation misses the goal (the
+optimiser's path, reactionless only at its collocation points, is not
+exactly one a primitive sequence can follow), the optimiser runs again with
+twice the intervals, up to ``planner.optimal_refinements`` times.
+
+With ``planner.optimal_clearance`` the optimiser keeps a sphere cover of the
+arm off the bus's boxes and off itself (:mod:`hdc_pin.optimal.clearance`, the
+checker's pairs) by the collision margin plus :data:`CLEARANCE_SAFETY`; by
+default it does not (IPOPT does not yet converge in reasonable time with
+them). Either way the realised path is checked on the real geometry, and
+refused with the pair if it comes too close.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..options import PlannerOptions
+from ..problem import Problem
+from ..rollout import Segment
+from .context import SearchContext, point_key
+from .track import polish_sequence, track_path
+
+#: Cubic samples per optimiser interval given to the tracking as knots.
+KNOTS_PER_INTERVAL = 1
+#: The tracking gives up past this many times the optimised path's arc (plus 1 rad).
+MAX_ARC_RATIO = 3.0
+#: Clearance the optimiser keeps beyond the collision margin [m]: the realised path strays from it.
+CLEARANCE_SAFETY = 0.01
+#: Steps of the polish that shorten the arc at the goal (each costs a Jacobian).
+ARC_ITERATIONS = 3
+
+
+@dataclass
+class OptimalOutcome:
+    """What the optimal stage found.
+
+    Attributes:
+        segments: The realised, polished sequence (empty if the optimiser failed).
+        reached: Its rollout from the start reaches the target, feasible and collision-free.
+        continuous_arc: Joint arc of the optimiser's continuous path [rad] (None: no path).
+        stages: Wall time of each stage [s]: ``optimiser``, ``realisation``, ``polish``.
+        reason: Why it missed (empty when reached).
+        intervals: The optimiser's intervals of the last attempt.
+    """
+
+    segments: list[Segment] = field(default_factory=list)
+    reached: bool = False
+    continuous_arc: float | None = None
+    stages: dict = field(default_factory=dict)
+    reason: str = ""
+    intervals: int = 0
+
+
+def optimizer_for(problem: Problem, options: PlannerOptions, intervals: int):
+    """The Hermite-Simpson optimiser of the problem's arm for these options and intervals
+    (built once, shared by the problem's copies for other goals)."""
+    clear = problem.avoids_collisions and options.optimal_clearance
+    key = (intervals, clear, options.limit_margin)
+    cache = problem.shared.setdefault("optimizers", {})
+    if key not in cache:
+        from ..optimal.clearance import clearance_constraints  # CasADi: imported when the stage runs
+        from ..optimal.hermite import HermiteOptimizer
+        from ..optimal.symbolic import symbolic_arm
+
+        chain = cache.get("chain") or cache.setdefault("chain", symbolic_arm(problem.arm))
+        clearance = None
+        if clear:
+            margin = problem.task.collision.collision_margin + CLEARANCE_SAFETY
+            clearance = clearance_constraints(chain, problem.collision_checker, margin)
+        cache[key] = HermiteOptimizer(problem.arm, intervals=intervals, limit_margin=4 * options.limit_margin, chain=chain, clearance=clearance)
+    return cache[key]
+
+
+def plan_optimal(ctx: SearchContext, deadline: float | None = None) -> OptimalOutcome:
+    """Optimise, realise and polish a path to the goal (see the module docstring)."""
+    problem, options = ctx.problem, ctx.options
+    outcome = OptimalOutcome()
+    intervals = options.optimal_intervals
+    add = outcome.stages.setdefault
+    for attempt in range(options.optimal_refinements + 1):
+        if deadline is not None and time.perf_counter() > deadline:
+            outcome.reason = outcome.reason or "the time limit was reached in the optimal stage"
+            break
+        outcome.intervals = intervals
+        t0 = time.perf_counter()
+        optimizer = optimizer_for(problem, options, intervals)
+        path = optimizer.solve(problem.start, problem.goal)
+        t1 = time.perf_counter()
+        outcome.stages["optimiser"] = add("optimiser", 0.0) + (t1 - t0)
+        if not path.success:
+            outcome.reason = f"the trajectory optimiser did not converge ({path.status}, {intervals} intervals)"
+            intervals *= 2
+            continue
+        outcome.continuous_arc = path.arc
+        tracked = track_path(problem, path.dense(KNOTS_PER_INTERVAL), max_arc=MAX_ARC_RATIO * path.arc + 1.0)
+        if sum(seg.duration for seg in tracked.segments) > MAX_ARC_RATIO * path.arc + 1.0:
+            outcome.stages["realisation"] = add("realisation", 0.0) + (time.perf_counter() - t1)
+            outcome.reason = (
+                f"the primitives cannot follow the optimised path of {intervals} intervals (more than {MAX_ARC_RATIO:g} x "
+                f"its arc of {path.arc:.3g} rad)"
+            )
+            intervals *= 2
+            continue
+        t2 = time.perf_counter()
+        outcome.stages["realisation"] = add("realisation", 0.0) + (t2 - t1)
+        polished = polish_sequence(
+            problem, tracked.segments, target=ctx.target, limit_margin=options.limit_margin, arc_iterations=ARC_ITERATIONS
+        )
+        t3 = time.perf_counter()
+        outcome.stages["polish"] = add("polish", 0.0) + (t3 - t2)
+        ctx.ledger.note("optimal_rollouts", polished.rollouts)
+        segments = [s for s in polished.segments if s.duration > 0]
+        e = ctx.answer(point_key([s.primitive for s in segments], [s.duration for s in segments]))
+        outcome.segments = segments
+        if ctx.feasible(e) and e.error <= ctx.target:
+            outcome.reached, outcome.reason = True, ""
+            break
+        if e.first_collision is not None:
+            pair = e.first_collision[1].pair
+            outcome.reason = f"the optimised path comes closer than the collision margin between {pair[0]} and {pair[1]}"
+        elif e.singular is not None:
+            outcome.reason = f"the realised path meets a singular configuration of primitive {abs(e.singular)}"
+        elif e.margin < options.limit_margin:
+            j = int(np.argmin(problem.arm.limit_margin(e.joints)))
+            outcome.reason = f"the realised path comes within {max(e.margin, 0.0):.4f} rad of a limit of {problem.arm.joint_names[j]}"
+        else:
+            error = e.error if math.isfinite(e.error) else math.inf
+            outcome.reason = (
+                f"the realisation ends {error:.3g} m from the goal (it strayed {tracked.deviation:.3g} rad from the "
+                f"optimised path of {intervals} intervals)"
+            )
+            intervals *= 2
+            continue
+        break  # a collision, a singular primitive or a limit: a finer path would not help
+    return outcome

@@ -1,0 +1,350 @@
+"""Realisation by primitives: a reactionless joint path followed by a sequence of single primitives.
+
+A continuous reactionless path ``phi(s)`` (from the trajectory optimiser, or
+any path whose rates lie in the null space of the held rows of ``H_bm``)
+moves all joints at once. HDC moves one primitive at a time. Between two
+knots ``phi_k -> phi_{k+1}`` of the path, at the configuration ``phi`` the
+tracking has reached, the wanted displacement ``d = phi_{k+1} - phi`` is
+split into primitive motions
+
+    d ~ sum_a t_a f_a(phi),     t_a >= 0,     minimising  sum_a t_a |f_a(phi)|
+
+over every allowed signed primitive ``a`` (``f_a`` its joint rate, unit
+speed in ``unit`` rate mode): the primitive arc of the step, an LP whose
+solution uses at most ``n - m_b`` primitives. Since ``d`` is not exactly
+reactionless (the knots are a discretisation, the tracking deviates), the
+LP matches the projection of ``d`` on the span of the fields and the rest is
+left to the next knot. The primitives are then rolled out one after the
+other from ``phi`` (exactly reactionless: each is a primitive's curve), in
+an order that alternates from one knot to the next so that neighbouring
+knots share their boundary primitive (one segment instead of two, and a
+symmetric, second-order splitting). Tracking from the configuration
+actually reached, not from the knot, keeps the splitting error
+(``O(|d|^2)`` per knot, the fields' brackets) from accumulating: the
+sequence stays in a tube around the path whose width the knot spacing sets.
+
+:func:`polish_sequence` then moves the durations of the *whole* sequence to
+the goal (Gauss-Newton on the end-effector residual, minimum-norm steps, so
+the path moves as little as it must), and spends what is left on the arc:
+projected steps along ``-grad(arc)`` in the null space of the end-effector
+Jacobian, accepted while the end effector stays at the goal and the path
+within the joint limits.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..exceptions import SingularPrimitive
+from ..problem import Problem
+from ..rollout import RolloutEnd, Segment
+from .nnls import nnls
+
+#: Weight of the least-squares match against the arc in the step split (:func:`split_step`) [1/rad].
+MATCH_WEIGHT = 1e6
+#: A split coefficient below this fraction of the step's largest one is dropped [-].
+DROP_FRACTION = 1e-6
+
+
+@dataclass(frozen=True)
+class Tracked:
+    """A primitive sequence that follows a joint path.
+
+    Attributes:
+        segments: The signed segments (durations [s]; unit rate mode: rad).
+        end: The rollout's end from the start.
+        deviation: Largest joint-space distance between a knot and the configuration
+            the tracking reached there [rad].
+        singular: A primitive that was singular somewhere (skipped there), else None.
+    """
+
+    segments: tuple[Segment, ...]
+    end: RolloutEnd
+    deviation: float
+    singular: int | None
+
+
+def primitive_fields(problem: Problem, phi: np.ndarray, codes: Sequence[int]) -> tuple[list[int], np.ndarray]:
+    """The signed codes that are not singular at ``phi`` and their joint rates (k, n) (per unit of duration)."""
+    kept, fields = [], []
+    for code in codes:
+        try:
+            fields.append(problem.rollout.joint_rate(phi, code))
+        except SingularPrimitive:
+            continue
+        kept.append(code)
+    return kept, np.array(fields).reshape(len(kept), problem.arm.n)
+
+
+def split_step(fields: np.ndarray, step: np.ndarray) -> np.ndarray:
+    """Durations ``t >= 0`` (k,) with ``sum t_a f_a ~ step`` and least primitive arc ``sum t_a |f_a|``.
+
+    Solved as one non-negative least-squares problem (:func:`~hdc_pin.search.nnls.nnls`):
+    the match ``sqrt(w) (F^T t - step)`` (``w`` = :data:`MATCH_WEIGHT`) stacked
+    on the arc row ``sum t_a |f_a|`` (linear in ``t >= 0``, so its square
+    ranks the splits by arc). The match wins wherever the step lies in the
+    span of the fields (it is then met to about ``arc / w``); among the
+    splits the arc row picks the least (a basic solution: at most
+    ``n - m_b`` primitives for a reactionless step).
+
+    Args:
+        fields: (k, n) joint rates of the candidate signed primitives.
+        step: (n,) the wanted joint displacement [rad].
+    """
+    norms = np.linalg.norm(fields, axis=1)
+    root = math.sqrt(MATCH_WEIGHT)
+    A = np.vstack([root * fields.T, norms[None, :]])
+    b = np.concatenate([root * step, [0.0]])
+    t, _ = nnls(A, b)
+    t[t < DROP_FRACTION * max(float(t.max(initial=0.0)), 1e-300)] = 0.0
+    return t
+
+
+def symmetric_steps(codes: Sequence[int], durations: np.ndarray) -> list[Segment]:
+    """The step's primitives as a symmetric (Strang) composition: ``a_1/2 ... a_{m-1}/2  a_m  a_{m-1}/2 ... a_1/2``.
+
+    Composing the flows of ``t_a f_a`` one after the other matches the flow of
+    their sum to first order in the step (the error is their brackets, of the
+    order of the step squared); the symmetric composition cancels that term,
+    leaving an error of the order of the step cubed.
+    """
+    chosen = [(c, float(t)) for c, t in zip(codes, durations) if t > 0.0]
+    chosen.sort(key=lambda ct: -ct[1])  # the longest in the middle, whole
+    if not chosen:
+        return []
+    *outer, middle = chosen[::-1]
+    first = [Segment(c, t / 2) for c, t in outer]
+    return first + [Segment(*middle)] + first[::-1]
+
+
+def append(sequence: list[Segment], added: Sequence[Segment]) -> None:
+    """Append segments, merging one with the sequence's last when they have the same signed primitive."""
+    for seg in added:
+        if sequence and sequence[-1].primitive == seg.primitive:
+            sequence[-1] = Segment(seg.primitive, sequence[-1].duration + seg.duration)
+        else:
+            sequence.append(seg)
+
+
+#: Largest splitting error of one step [rad] before it is halved (:func:`track_path`).
+TUBE = 0.01
+#: Most halvings of one step of the path.
+MAX_HALVINGS = 6
+
+
+def _step(
+    problem: Problem, phi: np.ndarray, target: np.ndarray, codes: Sequence[int]
+) -> tuple[list[Segment], np.ndarray, float, int | None]:
+    """One step from ``phi`` towards ``target``: its segments, where they end, their splitting error
+    (distance from the first-order prediction ``phi + sum t_a f_a`` [rad]) and a primitive met singular."""
+    mid = phi + 0.5 * (target - phi)  # the fields at the step's middle: the symmetric split's second order
+    kept, fields = primitive_fields(problem, mid, codes)
+    durations = split_step(fields, target - phi)
+    predicted = phi + durations @ fields
+    steps = symmetric_steps(kept, durations)
+    for seg in steps:
+        end = problem.rollout.end_state([seg], start=phi)
+        if end.singular is not None:
+            return steps, phi, math.inf, end.singular
+        phi = end.joints
+    return steps, phi, float(np.linalg.norm(phi - predicted)), None
+
+
+def track_path(
+    problem: Problem, knots: np.ndarray, codes: Sequence[int] | None = None, tube: float = TUBE, max_arc: float = math.inf
+) -> Tracked:
+    """Follow the joint path through ``knots`` (K+1, n) from the problem's start with single primitives.
+
+    Each step towards the next knot is a symmetric composition of the
+    primitives of its least-arc split (:func:`split_step`,
+    :func:`symmetric_steps`), rolled out from where the tracking is. A step
+    that ends farther than ``tube`` [rad] from its knot is halved (the
+    straight line between the knots gives the half-way target), at most
+    :data:`MAX_HALVINGS` times.
+
+    Args:
+        problem: The planning problem (its rollout at the task's fidelity).
+        knots: The path's knots [rad]; ``knots[0]`` is the start.
+        codes: The signed primitives allowed (default: every one of the problem's, both signs).
+        tube: Largest splitting error of one step [rad] before it is halved.
+        max_arc: Stop once the sequence's joint arc exceeds this [rad] (a path the
+            primitives cannot follow costs far more arc than its own).
+
+    Returns:
+        The sequence, its end and how far the tracking strayed from the knots.
+    """
+    codes = [c for c in (codes if codes is not None else problem.allowed_primitives) if c != 0]
+    phi = np.array(problem.start, dtype=float)
+    sequence: list[Segment] = []
+    deviation = 0.0
+    singular = None
+    pending = [np.asarray(k, dtype=float) for k in knots[:0:-1]]  # a stack: the next knot last
+    depth = [0] * len(pending)
+    while pending:
+        target, level = pending.pop(), depth.pop()
+        steps, reached, error, hit = _step(problem, phi, target, codes)
+        if error > tube and level < MAX_HALVINGS:
+            pending += [target, phi + 0.5 * (target - phi)]
+            depth += [level + 1, level + 1]
+            continue
+        if hit is not None:
+            singular = hit
+            continue  # skip a step that meets a singular configuration
+        append(sequence, steps)
+        phi = reached
+        deviation = max(deviation, float(np.linalg.norm(reached - target)))
+        if sum(seg.duration for seg in sequence) > max_arc:
+            break
+    end = problem.rollout.end_state(sequence) if sequence else problem.rollout.end_state([Segment(0, 0.0)])
+    return Tracked(tuple(sequence), end, deviation, singular)
+
+
+@dataclass(frozen=True)
+class Polished:
+    """The result of :func:`polish_sequence`.
+
+    Attributes:
+        segments: The polished segments.
+        end: Their rollout's end from the start.
+        rollouts: Rollouts spent (single segments count one each).
+    """
+
+    segments: tuple[Segment, ...]
+    end: RolloutEnd
+    rollouts: int
+
+
+def _sequence(codes: Sequence[int], x: np.ndarray) -> list[Segment]:
+    """Segments of signed durations ``x``: a negative one runs its primitive the other way."""
+    return [Segment(-c if v < 0 else c, abs(float(v))) for c, v in zip(codes, x)]
+
+
+class _Sensitivity:
+    """The end effector's Jacobian in every signed duration of a sequence, by transition matrices.
+
+    With ``phi_a`` the joints after segment ``a`` and ``Phi_a = d phi_a / d phi_{a-1}``
+    (``n`` perturbed rollouts of that one segment), the sensitivity of the
+    final end effector to ``phi_a`` is ``S_a = S_{a+1} Phi_{a+1}``, ``S_M = J*(phi_M)``,
+    and the column of duration ``a`` is ``S_a f_{c_a}(phi_a)`` (running code
+    ``c_a`` for the signed time ``x_a``). ``M n`` single-segment rollouts,
+    against ``M^2 / 2`` segments for finite differences of the whole tail.
+    """
+
+    def __init__(self, problem: Problem, eps: float) -> None:
+        self.problem, self.eps, self.rollouts = problem, eps, 0
+
+    def __call__(self, codes: Sequence[int], x: np.ndarray) -> np.ndarray | None:
+        rollout, eps = self.problem.rollout, self.eps
+        seq = _sequence(codes, x)
+        states = [np.array(self.problem.start, dtype=float)]
+        for seg in seq:
+            end = rollout.end_state([seg], start=states[-1])
+            self.rollouts += 1
+            if end.singular is not None:
+                return None
+            states.append(end.joints)
+        n = len(states[0])
+        S = rollout.ee_jacobian(states[-1])
+        J = np.zeros((3, len(seq)))
+        try:
+            for a in range(len(seq) - 1, -1, -1):
+                J[:, a] = S @ rollout.joint_rate(states[a + 1], codes[a])
+                if a == 0:
+                    break
+                Phi = np.empty((n, n))
+                for i in range(n):
+                    moved = states[a].copy()
+                    moved[i] += eps
+                    Phi[:, i] = (rollout.end_state([seq[a]], start=moved).joints - states[a + 1]) / eps
+                self.rollouts += n
+                S = S @ Phi
+        except SingularPrimitive:
+            return None
+        return J
+
+
+def polish_sequence(
+    problem: Problem,
+    segments: Sequence[Segment],
+    *,
+    target: float,
+    limit_margin: float,
+    iterations: int = 20,
+    arc_iterations: int = 10,
+    eps: float = 1e-7,
+) -> Polished:
+    """Polish every duration of ``segments`` to the goal, then shorten the arc at the goal.
+
+    Gauss-Newton steps on the end-effector residual ``r(x)`` (3,) in the
+    signed durations ``x``: ``dx = -J^T (J J^T)^-1 r`` (the minimum-norm step:
+    the path moves as little as it must), halved until the residual falls;
+    a step may not bring the path closer to the joint limits than
+    ``limit_margin`` (or than it already is, if it is closer). Once
+    ``|r| <= target``, ``arc_iterations`` steps ``dx = -alpha P sign(x) - J^T (J J^T)^-1 r``
+    (``P`` the projection on the null space of ``J``) shorten the joint arc
+    ``sum |x_a|`` while holding the goal; one is kept only if it lowers the
+    arc and stays within ``target`` and the limits' margin. Jacobians:
+    :class:`_Sensitivity`.
+
+    Args:
+        problem: The problem.
+        segments: The sequence to polish.
+        target: Goal error to reach [m].
+        limit_margin: Distance to keep from the joint limits at every node [rad].
+        iterations: Gauss-Newton steps towards the goal.
+        arc_iterations: Steps that shorten the arc at the goal.
+        eps: Finite-difference step of the transition matrices [rad].
+    """
+    rollout = problem.rollout
+    codes = [s.primitive for s in segments]
+    x = np.array([s.duration for s in segments], dtype=float)
+    jacobian = _Sensitivity(problem, eps)
+    count = [0]
+
+    def roll(xs: np.ndarray) -> RolloutEnd:
+        count[0] += 1
+        return rollout.end_state(_sequence(codes, xs))
+
+    def error(end: RolloutEnd) -> float:
+        return float(np.linalg.norm(end.ee_world - problem.goal))
+
+    end = roll(x)
+    for _ in range(iterations):
+        r = end.ee_world - problem.goal
+        if float(np.linalg.norm(r)) <= target:
+            break
+        J = jacobian(codes, x)
+        if J is None:
+            break
+        step = -J.T @ np.linalg.solve(J @ J.T + 1e-12 * np.eye(3), r)
+        floor = min(limit_margin, end.margin)
+        for scale in (1.0, 0.5, 0.25, 0.125, 0.0625):
+            trial = x + scale * step
+            trial_end = roll(trial)
+            if trial_end.singular is None and trial_end.margin >= floor and error(trial_end) < error(end):
+                x, end = trial, trial_end
+                break
+        else:
+            break
+    if error(end) <= target and end.margin >= limit_margin:
+        alpha = 0.05 * float(np.sum(np.abs(x))) / max(len(x), 1)
+        for _ in range(arc_iterations):
+            J = jacobian(codes, x)
+            if J is None:
+                break
+            JJ = J @ J.T + 1e-12 * np.eye(3)
+            g = np.sign(x)
+            descent = -(g - J.T @ np.linalg.solve(JJ, J @ g))
+            trial = x + alpha * descent - J.T @ np.linalg.solve(JJ, end.ee_world - problem.goal)
+            trial_end = roll(trial)
+            ok = trial_end.singular is None and trial_end.margin >= limit_margin and error(trial_end) <= target
+            if ok and np.sum(np.abs(trial)) < np.sum(np.abs(x)):
+                x, end = trial, trial_end
+                alpha *= 1.5
+            else:
+                alpha *= 0.3
+    return Polished(tuple(_sequence(codes, x)), end, count[0] + jacobian.rollouts)

@@ -1,0 +1,122 @@
+"""Realisation by primitives (hdc_pin.search.track) and the planner's optimal stage (hdc_pin.search.optimal)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import PAPER_SCENARIO, ROOT
+
+import hdc_pin
+from hdc_pin.planner import explain
+from hdc_pin.problem import Problem
+from hdc_pin.search.track import polish_sequence, primitive_fields, split_step, symmetric_steps, track_path
+from hdc_pin.verify import replay_plan
+
+UR5_SCENARIO = ROOT / "scenarios" / "ur5_satellite.toml"
+
+
+@pytest.fixture(scope="module")
+def ur5() -> Problem:
+    return Problem.from_scenario(UR5_SCENARIO)
+
+
+def reactionless_path(problem: Problem, codes: list[int], length: float, step: float = 0.01) -> np.ndarray:
+    """Knots of the flow of the normalised sum of some primitives' fields (reactionless: a sum of null vectors), RK4."""
+    rollout = problem.rollout
+
+    def rate(phi):
+        v = sum(rollout.joint_rate(phi, c) for c in codes)
+        return v / np.linalg.norm(v)
+
+    phi, knots = problem.start.copy(), [problem.start.copy()]
+    for _ in range(round(length / step)):
+        k1 = rate(phi)
+        k2 = rate(phi + step / 2 * k1)
+        k3 = rate(phi + step / 2 * k2)
+        k4 = rate(phi + step * k3)
+        phi = phi + step / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        knots.append(phi.copy())
+    return np.array(knots)
+
+
+def test_split_reproduces_a_reactionless_step_with_the_least_arc(ur5):
+    """A sum of two primitive fields splits back into (at most) the null space's dimension of primitives,
+    with no more arc than the two it was made of."""
+    codes = [c for c in ur5.allowed_primitives if c != 0]
+    kept, fields = primitive_fields(ur5, ur5.start, codes)
+    step = 0.03 * fields[kept.index(2)] + 0.05 * fields[kept.index(-7)]
+    t = split_step(fields, step)
+    assert np.linalg.norm(t @ fields - step) < 1e-5 * np.linalg.norm(step)  # the arc row (weight 1 against 1e6) biases by ~arc / 1e6
+    assert np.sum(t * np.linalg.norm(fields, axis=1)) <= 0.08 + 1e-6
+    assert np.count_nonzero(t) <= ur5.arm.n - ur5.arm.m_b
+    assert np.all(t >= 0)
+
+
+def test_symmetric_composition_is_a_palindrome():
+    steps = symmetric_steps([3, -1, 5], np.array([0.2, 0.5, 0.1]))
+    assert [s.primitive for s in steps] == [5, 3, -1, 3, 5]
+    assert [s.duration for s in steps] == pytest.approx([0.05, 0.1, 0.5, 0.1, 0.05])
+    assert symmetric_steps([1, 2], np.zeros(2)) == []
+
+
+@pytest.mark.parametrize("scenario, codes, length", [(PAPER_SCENARIO, [1, 2], 1.5), (UR5_SCENARIO, [1, 2, 3], 1.0)])
+def test_tracking_follows_a_reactionless_path_and_the_polish_reaches_its_end(scenario, codes, length, tmp_path):
+    base = Problem.from_scenario(scenario)
+    knots = reactionless_path(base, codes, length)
+    problem = base.with_goal(base.rollout.ee_and_base_in_world(knots[-1])[0])
+    tracked = track_path(problem, knots[::10])
+    assert tracked.deviation < 0.01  # rad: the symmetric steps' splitting error is halved below TUBE = 0.01
+    target = 0.5 * problem.tolerance
+    polished = polish_sequence(problem, tracked.segments, target=target, limit_margin=0.005)
+    assert np.linalg.norm(polished.end.ee_world - problem.goal) <= target
+    arc = sum(s.duration for s in polished.segments)
+    assert arc <= 1.5 * length  # the primitive arc of a three-field path: measured 1.13-1.39 x its length
+    doc, report = hdc_pin.write_plan(problem, tmp_path / "plan.json", [s.primitive for s in polished.segments], [s.duration for s in polished.segments])
+    assert doc["result"]["status"] == "reached"
+    assert report["attitude_deviation_max"] <= 1e-8  # each segment is a primitive: reactionless by construction
+
+
+def test_optimal_mode_reaches_a_nearby_goal_and_records_its_stages(ur5, tmp_path):
+    """+z 12 cm on the UR5: the optimiser's path is clear of the bus; the realised plan verifies."""
+    goal = ur5.with_goal(ur5.rollout.ee_start_world + [0.0, 0.0, 0.12])
+    result = hdc_pin.plan(goal, options=ur5.task.planner.replace(mode="optimal"))
+    assert result.reached and result.mode == "optimal", explain(result, goal)
+    assert set(result.stages) == {"optimiser", "realisation", "polish"}
+    assert result.continuous_arc is not None and result.arc <= 1.5 * result.continuous_arc
+    doc, report = hdc_pin.write_plan(goal, tmp_path / "p.json", result.primitives, result.durations, result.result_block())
+    assert doc["result"]["status"] == "reached" and doc["result"]["continuous_arc"] == result.continuous_arc
+    assert report["attitude_deviation_max"] <= 1e-8
+    assert replay_plan(hdc_pin.load_plan(tmp_path / "p.json")).report["record_mismatches"] == []
+
+
+def test_optimal_mode_says_why_it_misses(ur5):
+    """+x 12 cm: the least-energy path sweeps the wrist through the bus; the stage names the pair."""
+    goal = ur5.with_goal(ur5.rollout.ee_start_world + [0.12, 0.0, 0.0])
+    result = hdc_pin.plan(goal, options=ur5.task.planner.replace(mode="optimal", optimal_refinements=0))
+    assert not result.reached and result.mode == "optimal"  # collisions are not yet constraints of the optimiser
+    why = explain(result, goal)
+    assert why == "optimal stage: the optimised path comes closer than the collision margin between satellite_0 and wrist_3_link_0", why
+
+
+def test_bench_configs_plans_and_verifies_random_configuration_targets(capsys):
+    """``bench planner --configs``: one target of the paper's arm, the optimal mode, every column there."""
+    import json
+
+    from hdc_pin.cli import main
+
+    argv = ["bench", "planner", "--configs", "1", "--scenario", str(PAPER_SCENARIO), "--mode", "optimal", "--json"]
+    assert main(argv) == 0
+    out = json.loads(capsys.readouterr().out)
+    (goal,) = out["goals"]
+    assert goal["arm"] == "paper_planar3" and goal["mode"] == "optimal"
+    assert {"reached", "arc", "continuous_arc", "segments", "stages", "attitude_deviation", "reason"} <= set(goal)
+    if goal["reached"]:
+        assert goal["attitude_deviation"] <= 1e-8
+    assert out["summary"][0]["targets"] == 1
+
+
+@pytest.mark.parametrize("flags, message", [(["--configs", "0"], "--configs: must be >= 1"), (["--configs", "2", "--spread", "-1"], "--spread: must be a finite number > 0")])
+def test_bench_configs_bad_flags_exit_2(flags, message, capfd):
+    from conftest import exit_2
+
+    exit_2(capfd, ["bench", "planner", *flags], message)
