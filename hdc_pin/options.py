@@ -319,6 +319,8 @@ class PlannerOptions(_Options):
         optimal_intervals: Intervals of the trajectory optimiser's Hermite-Simpson collocation.
         optimal_refinements: Times the optimiser is run again with twice the intervals when its
             realisation misses the goal (the finer path is closer to a truly reactionless one).
+        optimal_after_evaluations: ``auto`` mode: a slot plan that took more evaluations than this
+            is compared with the optimal stage's, and the shorter verified one kept.
         optimal_clearance: Collision clearance as constraints of the optimiser (a sphere cover,
             :mod:`hdc_pin.optimal.clearance`); off by default: IPOPT does not yet converge with them
             in reasonable time (docs/method.md).
@@ -360,6 +362,7 @@ class PlannerOptions(_Options):
     optimal_intervals: int = option(16, "planner.optimal_intervals", integer(minimum=2, maximum=256))
     optimal_refinements: int = option(1, "planner.optimal_refinements", integer(minimum=0, maximum=4))
     optimal_clearance: bool = option(False, "planner.optimal_clearance", boolean)
+    optimal_after_evaluations: int = option(500, "planner.optimal_after_evaluations", integer(minimum=0))
 
 
 def _string(key: str, value: Any) -> str:

@@ -245,6 +245,8 @@ def plan(
     if options.mode in ("auto", "slots"):
         slots = _plan_slots(ctx, c0, x0, deadline, stall=options.mode == "auto")
         stages["slots"] = ctx.elapsed
+        if slots.reached and options.mode == "auto" and options.optimal and slots.evaluations > options.optimal_after_evaluations:
+            return _shorter(ctx, slots, plan_optimal(ctx, deadline), stages)
         if slots.reached or options.mode == "slots" or slots.stop in ("max_evaluations", "max_time"):
             return dataclasses.replace(slots, stages=stages)
         if options.long_from_slots and math.isfinite(slots.error) and slots.violation == 0.0 and slots.colliding_pair is None:
@@ -262,6 +264,17 @@ def plan(
     if optimal is not None:
         extras.update(continuous_arc=optimal.continuous_arc, optimal_reason=optimal.reason or None)
     return dataclasses.replace(steered, **extras)
+
+
+def _shorter(ctx: SearchContext, slots: PlanResult, optimal: OptimalOutcome, stages: dict) -> PlanResult:
+    """The shorter (joint arc) of a reached slot plan and the optimal stage's plan, if that one reached too."""
+    stages.update(optimal.stages)
+    extras = {"stages": stages, "continuous_arc": optimal.continuous_arc, "optimal_reason": optimal.reason or None}
+    if optimal.reached:
+        candidate = _optimal_result(ctx, optimal, stages)
+        if candidate.reached and candidate.arc < slots.arc:
+            return candidate
+    return dataclasses.replace(slots, **extras)
 
 
 def _optimal_result(ctx: SearchContext, optimal: OptimalOutcome, stages: dict) -> PlanResult:

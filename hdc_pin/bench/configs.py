@@ -6,7 +6,10 @@ and clear of collisions by the collision margin): the physics can reach it,
 so a miss is the planner's. Every plan is written and replayed
 independently (:func:`hdc_pin.verify.replay_plan`). One row per target:
 reached, mode, arc, segments, evaluations, the planner's wall time and its
-split by stage, verify's attitude deviation and closest approach.
+split by stage, verify's attitude deviation and closest approach, and the
+arc of the trajectory optimiser's continuous path to the same goal (the
+optimal stage's, or the optimiser alone where the stage did not run; it
+ignores collisions, so it is a lower bound only where that path is clear).
 
 The extra arms (:data:`EXTRA_ARMS`) are example-robot-data arms that load
 and that no scenario uses, each on a 400 kg, 1 m bus mounted on its top
@@ -28,6 +31,7 @@ from ..planner import explain, plan
 from ..problem import Problem
 from ..robot import Bus, RobotSpec
 from ..scenario import load_task
+from ..search.optimal import optimizer_for
 from ..task import Goal, PlanningTask
 from . import SCENARIOS
 
@@ -122,6 +126,10 @@ def bench_configs(
                 goal = problem.with_goal(target)
                 result = plan(goal, seed=seed, options=options)
                 _, report = write_plan(goal, Path(folder) / f"{name}_{k}.json", result.primitives, result.durations)
+                continuous = result.continuous_arc
+                if continuous is None:  # the stage did not run: the optimiser alone, for the comparison
+                    path = optimizer_for(goal, options, options.optimal_intervals).solve(goal.start, goal.goal)
+                    continuous = path.arc if path.success else None
                 row = {
                     "arm": name,
                     "target": k,
@@ -131,7 +139,7 @@ def bench_configs(
                     "error": result.error if math.isfinite(result.error) else None,
                     "segments": result.segment_count,
                     "arc": result.arc,
-                    "continuous_arc": result.continuous_arc,
+                    "continuous_arc": continuous,
                     "evaluations": result.evaluations,
                     "wall_time": result.wall_time,
                     "stages": dict(result.stages),

@@ -21,19 +21,26 @@ with ``phi_0`` the start. Two objectives (Gauss quadrature, weights ``B_j``):
 For a fixed duration ``T`` Cauchy-Schwarz gives ``J_energy >= arc^2 / T``
 with equality at constant speed, so minimising the energy minimises the arc
 and spreads the motion evenly in time; the arc objective leaves the time
-parametrisation free (a flat direction of the problem). The sweep measures
-both (``scripts/optimal_sweep.py``); "energy" is the default.
+parametrisation free (a flat direction of the problem). Measured on the UR5
+at 12 cm (N = 32): "energy" converges in 10-140 IPOPT iterations (0.4-4 s
+per goal); "arc" stops at the iteration limit or reports an infeasible
+restoration on 2 of 3 goals and takes 30-70 s. "energy" is the default.
 
-The discretisation matters: with ``d = 1`` the optimum exploits the gaps
-between midpoints (on UR5 goals the arc grows from 8.9 to 12.3 rad as ``N``
-goes 16 -> 64 and the straight-line path still turns the base by ~1e-3 rad);
-``d = 1`` (the default) converges at second order (drift ~ h^2); ``d = 3``
-exploits its wiggles even more (measured: shorter arcs, the same ~5e-3 rad drift).
+The discretisation matters. The path is reactionless only at the
+collocation points, and the optimum exploits the gaps between them (bracket
+motion for free): on the UR5 +x 12 cm goal the degree-1 arc is 8.9 / 10.2 /
+12.6 rad at N = 16 / 32 / 64 while the attitude the straight pieces cause
+falls from 6e-3 to 7e-4 rad (second order); the exactly reactionless path
+closed from it (:mod:`.realise`) has arc 24.0 rad from N = 32 but 14.1 rad
+from N = 64. ``d = 3`` is worse, not better: shorter arcs (4.5-6.4 rad) with
+the same ~5e-3 rad drift. Hence ``d = 1`` and, for long paths, N = 64.
 
 The NLP is built once per arm and settings, with the start and the goal as
 parameters, and solved by IPOPT from several initial guesses: ``"rest"``
 (every knot at the start), ``"line"`` (a straight joint-space line to a
-damped least-squares IK solution of the goal) and any given joint paths.
+damped least-squares IK solution of the goal), ``"ik:<seed>"`` and any given
+joint paths. IPOPT uses the exact Hessian of the expanded SX graph (L-BFGS
+measured: 3-10x more iterations, "solved to acceptable level" only, slower).
 """
 
 from __future__ import annotations
@@ -48,6 +55,7 @@ import numpy as np
 
 from ..exceptions import OptionError
 from ..model import FloatingArm
+from .basis import LagrangeBasis, gauss_legendre
 from .ik import solve_ik
 from .symbolic import SymbolicArm, symbolic_arm
 
@@ -64,7 +72,7 @@ class Attempt:
     """One IPOPT run from one initial guess.
 
     Attributes:
-        guess: ``"rest"``, ``"line"`` or ``"path<i>"`` (the i-th given path).
+        guess: ``"rest"``, ``"line"``, ``"ik:<seed>"`` or ``"path<i>"`` (the i-th given path).
         status: IPOPT's return status.
         success: Converged with the goal reached and within the bounds.
         arc: Joint arc of the result [rad].
@@ -139,41 +147,9 @@ class OptimalPath:
         return np.concatenate(times), np.vstack(joints), np.vstack(rates)
 
 
-class LagrangeBasis:
-    """Lagrange polynomials on the nodes ``[0, tau_1 .. tau_d]`` of one interval (``tau`` in (0, 1)).
-
-    ``values(s)[i, j] = L_j(s_i)``, ``slopes(s)[i, j] = L_j'(s_i)`` (per unit ``tau``).
-    """
-
-    def __init__(self, tau: np.ndarray) -> None:
-        self.nodes = np.concatenate([[0.0], np.asarray(tau, dtype=float)])
-        self.polys = []
-        for j in range(len(self.nodes)):
-            p = np.poly1d([1.0])
-            for r, node in enumerate(self.nodes):
-                if r != j:
-                    p *= np.poly1d([1.0, -node]) / (self.nodes[j] - node)
-            self.polys.append(p)
-
-    def values(self, s: np.ndarray) -> np.ndarray:
-        return np.stack([p(s) for p in self.polys], axis=-1)
-
-    def slopes(self, s: np.ndarray) -> np.ndarray:
-        return np.stack([p.deriv()(s) for p in self.polys], axis=-1)
-
-
-def gauss_legendre(degree: int) -> tuple[np.ndarray, np.ndarray]:
-    """Gauss-Legendre points (d,) in (0, 1) and their weights (sum 1)."""
-    x, w = np.polynomial.legendre.leggauss(degree)
-    return 0.5 * (x + 1.0), 0.5 * w
-
-
-def path_arc(joints: np.ndarray, samples_per_interval: int = 8) -> float:
-    """Joint arc [rad] of the piecewise-linear path through ``joints`` (K, n), by dense resampling."""
-    joints = np.asarray(joints, dtype=float)
-    s = np.linspace(0.0, len(joints) - 1, (len(joints) - 1) * samples_per_interval + 1)
-    dense = np.stack([np.interp(s, np.arange(len(joints)), joints[:, i]) for i in range(joints.shape[1])], axis=1)
-    return float(np.linalg.norm(np.diff(dense, axis=0), axis=1).sum())
+def _is_seed(kind: str) -> bool:
+    head, _, tail = kind.partition(":")
+    return head == "ik" and tail.isdigit()
 
 
 def resample_path(joints: np.ndarray, count: int) -> np.ndarray:
@@ -208,7 +184,7 @@ class ReactionlessOptimizer:
     def __init__(
         self,
         arm: FloatingArm,
-        intervals: int = 16,
+        intervals: int = 32,
         degree: int = 1,
         objective: str = "energy",
         duration: float = 1.0,
@@ -293,6 +269,12 @@ class ReactionlessOptimizer:
         if isinstance(kind, str) and kind == "line":
             end, _ = solve_ik(self.chain, target, start, self.lower, self.upper)
             return start + np.linspace(0.0, 1.0, N + 1)[:, None] * (end - start)
+        if isinstance(kind, str):  # "ik:<seed>": line to an IK solution from a random seed within the limits
+            rng = np.random.default_rng(int(kind.split(":", 1)[1]))
+            lo = np.where(np.isfinite(self.lower), self.lower, -np.pi)
+            hi = np.where(np.isfinite(self.upper), self.upper, np.pi)
+            end, _ = solve_ik(self.chain, target, rng.uniform(lo, hi), self.lower, self.upper)
+            return start + np.linspace(0.0, 1.0, N + 1)[:, None] * (end - start)
         path = np.asarray(kind, dtype=float)
         if path.ndim != 2 or path.shape[1] != self.arm.n or len(path) < 2:
             raise OptionError("optimal.guesses", f"a joint path must be (K >= 2, {self.arm.n}), got {path.shape}")
@@ -316,7 +298,10 @@ class ReactionlessOptimizer:
         Args:
             start: (n,) start joints [rad or m] (base at the origin, identity attitude).
             goal: (3,) end-effector goal in the world frame [m].
-            guesses: Initial guesses, each ``"rest"``, ``"line"`` or a joint path (K, n)
+            guesses: Initial guesses, each ``"rest"``, ``"line"`` (to an IK solution
+                from the start), ``"ik:<seed>"`` (to an IK solution from a random
+                seed within the limits; needed when the start's IK branch hits a
+                limit, as on the paper's planar arm) or a joint path (K, n)
                 (resampled evenly in arc to the N+1 knots).
 
         Raises:
@@ -330,8 +315,8 @@ class ReactionlessOptimizer:
         if np.any(start < self.lower - 1e-12) or np.any(start > self.upper + 1e-12):
             raise OptionError("optimal.start", "the start lies outside the joint limits minus the margin")
         for kind in guesses:
-            if isinstance(kind, str) and kind not in ("rest", "line"):
-                raise OptionError("optimal.guesses", f"unknown guess {kind!r} (use 'rest', 'line' or a joint path)")
+            if isinstance(kind, str) and kind not in ("rest", "line") and not _is_seed(kind):
+                raise OptionError("optimal.guesses", f"unknown guess {kind!r} (use 'rest', 'line', 'ik:<seed>' or a joint path)")
         t0 = time.perf_counter()
         c0 = self.start_com(start)
         p = np.concatenate([start, goal - c0])
@@ -362,7 +347,7 @@ class ReactionlessOptimizer:
             tau=self.tau.copy(), arc=0.0, energy=0.0, goal_error=0.0, reactionless_residual=0.0, max_violation=0.0,
             status=status, guess=name, build_time=self.build_time, solve_time=0.0, attempts=(),
         )
-        _, dense, rates = path.sample(16)
+        _, dense, _ = path.sample(16)
         goal_error = float(np.linalg.norm(c0 + self.chain.r_value(joints[-1]) - goal))
         h = self.duration / self.intervals
         basis = LagrangeBasis(self.tau)

@@ -83,7 +83,7 @@ def decompose_rate(H_held: np.ndarray, qdot: np.ndarray) -> Decomposition:
     """
     H_held = np.asarray(H_held, dtype=float)
     qdot = np.asarray(qdot, dtype=float)
-    m_b, n = H_held.shape
+    m_b = H_held.shape[0]
     _, s, Vt = np.linalg.svd(H_held)
     if s[-1] <= 1e-12 * s[0]:
         raise ModelError("H_bm", f"the held coupling rows lost rank (singular values {s})")

@@ -9,7 +9,7 @@ projected flow
 
 (RK4 at small steps, so ``H_held qdot = 0`` at every stage), and a
 multiple-shooting Gauss-Newton adjusts the knots and the rates ``v_k`` until
-the pieces join and the end effector sits on the goal (see :func:`realise`).
+the pieces join and the end effector sits on the goal (see :class:`Realiser`).
 
 :func:`attitude_deviation` is the independent check: it interpolates the
 samples by cubic Hermite pieces (positions and rates), evaluates the base
@@ -25,7 +25,7 @@ deviation is ``|log R(t)|`` [rad].
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -35,6 +35,7 @@ from ..exceptions import OptionError
 from ..model import FloatingArm, ee_and_com_in_base
 from ..momentum import compute_base_and_coupling_inertia, solve_base_twist
 from .collocation import OptimalPath
+from .flow import ProjectedFlow
 from .symbolic import SymbolicArm, symbolic_arm
 
 
@@ -119,7 +120,7 @@ class _Field:
         return c0 + ee - c
 
 
-def _rk4_piece(field: _Field, phi: np.ndarray, t0: float, duration: float, steps: int, rate) -> Piece:
+def _rk4_piece(field: _Field, phi: np.ndarray, t0: float, duration: float, steps: int, rate: Callable) -> Piece:
     """Integrate ``qdot = rate(t, phi)`` over ``[t0, t0 + duration]`` in ``steps`` RK4 steps."""
     h = duration / steps
     times, joints, rates = [t0], [phi.copy()], [rate(t0, phi)]
@@ -141,27 +142,20 @@ def _segment(field: _Field, phi: np.ndarray, v: np.ndarray, t0: float, dt: float
     return _rk4_piece(field, phi, t0, dt, steps, lambda t, x: field.project(x, v))
 
 
-def realise(
-    arm: FloatingArm,
-    path: OptimalPath,
-    goal: np.ndarray,
-    max_step: float = 0.01,
-    tol: float = 1e-10,
-    max_iterations: int = 20,
-    reuse: int = 3,
-    chain: SymbolicArm | None = None,
-) -> Realisation:
-    """Close the optimised path into an exactly reactionless one by multiple-shooting Newton.
+class Realiser:
+    """Multiple-shooting Gauss-Newton that closes an optimised path into an exactly reactionless one.
 
     Unknowns: knots ``phi_1 .. phi_N`` and constant ambient rates ``v_k``; on
-    interval ``k`` the path is the projected flow ``Phi_k = flow of P(phi) v_k``
-    from ``phi_k`` (reactionless at every instant, RK4). Residuals: the gaps
-    ``Phi_k(phi_k, v_k) - phi_{k+1}`` and the end-effector error ``c_0 +
-    r(phi_N) - p_goal``. Each Gauss-Newton step takes the least-norm correction
-    of the linearised residuals (finite-difference blocks ``dPhi/dphi``,
-    ``dPhi/dv`` from a coarser RK4, ``h dv`` weighted like ``dphi``, reused for a
-few steps), halved until the residual drops. The rates start at the chords
-``(phi_{k+1} - phi_k) / h`` (the optimiser's rates for degree 1).
+    interval ``k`` the path is the projected flow ``Phi_k`` of ``P(phi) v_k``
+    from ``phi_k`` (:class:`.flow.ProjectedFlow`, reactionless at every
+    instant). Residuals: the gaps ``Phi_k(phi_k, v_k) - phi_{k+1}`` and the
+    end-effector error ``c_0 + r(phi_N) - p_goal``. Each step takes the
+    least-norm solution of the linearised residuals (Jacobian blocks by AD of
+    a coarser RK4, ``h dv`` weighted like ``dphi``), halved until the residual
+    norm drops. The rates start at the chords ``(phi_{k+1} - phi_k) / h`` (the
+    optimiser's rates for degree 1). The result is closed when ``max_gap``
+    and ``ee_error`` are small; otherwise it is the best path found (each
+    piece reactionless, the gaps jumps).
 
     Chaining the flow from the start instead (open loop) does not work: the
     projected flow amplifies deviations by up to ~1.6 per 0.04 rad of UR5 joint
@@ -170,96 +164,93 @@ few steps), halved until the residual drops. The rates start at the chords
 
     Args:
         arm: The floating arm.
-        path: The optimiser's result (knots, times).
-        goal: (3,) end-effector goal, world frame [m].
-        max_step: Largest joint motion of one RK4 step [rad] (at least 4 steps per interval).
-        tol: Stop when every gap [rad] and the end-effector error [m] are below it.
-        max_iterations: Most Gauss-Newton steps.
-        reuse: Steps made with one Jacobian (rebuilt early when a step fails).
-        chain: The symbolic arm (for ``J = dr/dphi``); built from ``arm`` by default.
+        chain: Its symbolic arm (built from ``arm`` by default).
+        steps: RK4 steps per interval of the realised path (and the residuals).
+        jacobian_steps: RK4 steps per interval of the Jacobian's integrator.
 
     Raises:
-        OptionError: Bad step or tolerance.
+        OptionError: Bad step counts.
     """
-    if not max_step > 0.0 or not tol > 0.0:
-        raise OptionError("optimal.realise", "max_step and tol must be > 0")
-    chain = chain if chain is not None else symbolic_arm(arm)
-    field = _Field(arm)
-    goal = np.asarray(goal, dtype=float)
-    knots, times = path.joints.copy(), path.times
-    N, n = len(knots) - 1, arm.n
-    dts = np.diff(times)
-    rates = np.diff(knots, axis=0) / dts[:, None]
-    steps = [max(4, math.ceil(float(np.linalg.norm(knots[k + 1] - knots[k])) / max_step)) for k in range(N)]
-    c0 = ee_and_com_in_base(arm, field.data, arm.configuration(knots[0]))[1]  # the start CoM (world = start base)
 
-    def jacobian(phis: np.ndarray, vs: np.ndarray) -> np.ndarray:
-        coarse = [max(4, s // 3) for s in steps]  # a cheaper integrator for the derivatives only
-        return _shooting_jacobian(field, chain, phis, vs, dts, coarse)
+    def __init__(self, arm: FloatingArm, chain: SymbolicArm | None = None, steps: int = 32, jacobian_steps: int = 8) -> None:
+        if steps < 1 or jacobian_steps < 1:
+            raise OptionError("optimal.realise", "step counts must be >= 1")
+        self.arm = arm
+        self.chain = chain if chain is not None else symbolic_arm(arm)
+        self.steps = steps
+        self.fine = ProjectedFlow(self.chain, steps)
+        self.coarse = self.fine if jacobian_steps == steps else ProjectedFlow(self.chain, jacobian_steps)
+        self.field = _Field(arm)
 
-    def residual(phis: np.ndarray, vs: np.ndarray) -> np.ndarray:
-        ends = [_segment(field, phis[k], vs[k], 0.0, dts[k], steps[k]).joints[-1] for k in range(N)]
-        gaps = np.array(ends) - phis[1:]
-        return np.concatenate([gaps.ravel(), field.end_effector(phis[-1], c0) - goal])
+    def __call__(self, path: OptimalPath, goal: np.ndarray, tol: float = 1e-10, max_iterations: int = 30) -> Realisation:
+        """Close ``path`` (the optimiser's knots and times) on the world goal ``goal`` (3,) [m].
 
-    res = residual(knots, rates)
-    before = float(np.linalg.norm(res[-3:]))
-    iterations, A, age = 0, None, 0
-    while np.abs(res).max() > tol and iterations < max_iterations:
-        iterations += 1
-        if A is None or age >= reuse:
-            A, age = jacobian(knots, rates), 0
-        age += 1
-        delta = np.linalg.lstsq(A, -res, rcond=None)[0]
-        step = 1.0
-        while step > 1e-3:
-            trial_knots = knots.copy()
-            trial_knots[1:] += step * delta[: N * n].reshape(N, n)
-            trial_rates = rates + step * delta[N * n :].reshape(N, n) / dts[:, None]
-            trial = residual(trial_knots, trial_rates)
-            if np.linalg.norm(trial) < np.linalg.norm(res):
-                knots, rates, res = trial_knots, trial_rates, trial
+        Args:
+            path: The optimiser's result.
+            goal: End-effector goal, world frame [m].
+            tol: Stop when every gap [rad] and the end-effector error [m] are below it.
+            max_iterations: Most Gauss-Newton steps.
+        """
+        field, arm = self.field, self.arm
+        goal = np.asarray(goal, dtype=float)
+        knots, times = path.joints.copy(), path.times
+        N, n = len(knots) - 1, arm.n
+        dts = np.diff(times)
+        rates = np.diff(knots, axis=0) / dts[:, None]
+        c0 = ee_and_com_in_base(arm, field.data, arm.configuration(knots[0]))[1]  # start CoM (world = start base)
+
+        def residual(phis: np.ndarray, vs: np.ndarray) -> np.ndarray:
+            gaps = self.fine.ends(phis[:-1], vs, dts) - phis[1:]
+            return np.concatenate([gaps.ravel(), field.end_effector(phis[-1], c0) - goal])
+
+        res = residual(knots, rates)
+        before = float(np.linalg.norm(res[-3:]))
+        iterations = 0
+        while np.abs(res).max() > tol and iterations < max_iterations:
+            iterations += 1
+            A_phi, A_v = self.coarse.jacobians(knots[:-1], rates, dts)
+            A = np.zeros((N * n + 3, 2 * N * n))  # columns: dphi_1..N, h dv_0..N-1
+            for k in range(N):
+                rows = slice(k * n, (k + 1) * n)
+                if k > 0:
+                    A[rows, (k - 1) * n : k * n] = A_phi[k]
+                A[rows, k * n : (k + 1) * n] -= np.eye(n)
+                A[rows, N * n + k * n : N * n + (k + 1) * n] = A_v[k] / dts[k]
+            A[N * n :, (N - 1) * n : N * n] = self.chain.jacobian(knots[-1])
+            try:  # least-norm step A^T (A A^T)^-1 (-res): A has full row rank (the -I blocks, J on the end)
+                delta = A.T @ np.linalg.solve(A @ A.T, -res)
+            except np.linalg.LinAlgError:
+                delta = np.linalg.lstsq(A, -res, rcond=None)[0]
+            step = 1.0
+            while step > 1e-3:
+                trial_knots = knots.copy()
+                trial_knots[1:] += step * delta[: N * n].reshape(N, n)
+                trial_rates = rates + step * delta[N * n :].reshape(N, n) / dts[:, None]
+                trial = residual(trial_knots, trial_rates)
+                if np.linalg.norm(trial) < np.linalg.norm(res):
+                    knots, rates, res = trial_knots, trial_rates, trial
+                    break
+                step /= 2.0
+            else:
                 break
-            step /= 2.0
-        else:
-            if age == 1:
-                break
-            A = None  # a stale Jacobian failed: rebuild it
-    pieces = tuple(_segment(field, knots[k], rates[k], times[k], dts[k], steps[k]) for k in range(N))
-    gaps = res[: N * n].reshape(N, n)
-    reactionless = max(float(np.abs(field.coupling(x) @ r).max()) for p in pieces for x, r in zip(p.joints, p.rates))
-    return Realisation(
-        pieces=pieces,
-        ee_error_before=before,
-        ee_error=float(np.linalg.norm(res[-3:])),
-        iterations=iterations,
-        max_gap=float(np.abs(gaps).max()),
-        knot_deviation=float(np.abs(knots - path.joints).max()),
-        reactionless_residual=reactionless,
-    )
+        pieces = tuple(_segment(field, knots[k], rates[k], times[k], dts[k], self.steps) for k in range(N))
+        gaps = np.array([pieces[k].joints[-1] - knots[k + 1] for k in range(N)])
+        reactionless = max(float(np.abs(field.coupling(x) @ r).max()) for p in pieces for x, r in zip(p.joints, p.rates))
+        return Realisation(
+            pieces=pieces,
+            ee_error_before=before,
+            ee_error=float(np.linalg.norm(field.end_effector(pieces[-1].joints[-1], c0) - goal)),
+            iterations=iterations,
+            max_gap=float(np.abs(gaps).max()),
+            knot_deviation=float(np.abs(knots - path.joints).max()),
+            reactionless_residual=reactionless,
+        )
 
 
-def _shooting_jacobian(
-    field: _Field, chain: SymbolicArm, knots: np.ndarray, rates: np.ndarray, dts: np.ndarray, steps: Sequence[int]
-) -> np.ndarray:
-    """Finite-difference Jacobian of the shooting residuals, columns ``dphi_1..N, h dv_0..N-1``."""
-    N, n = len(knots) - 1, knots.shape[1]
-    A = np.zeros((N * n + 3, 2 * N * n))
-    eps = 1e-7
-    for k in range(N):
-        base = _segment(field, knots[k], rates[k], 0.0, dts[k], steps[k]).joints[-1]
-        rows = slice(k * n, (k + 1) * n)
-        for i in range(n):
-            e = np.zeros(n)
-            e[i] = eps
-            if k > 0:
-                moved = _segment(field, knots[k] + e, rates[k], 0.0, dts[k], steps[k]).joints[-1]
-                A[rows, (k - 1) * n + i] = (moved - base) / eps
-            moved = _segment(field, knots[k], rates[k] + e / dts[k], 0.0, dts[k], steps[k]).joints[-1]
-            A[rows, N * n + k * n + i] = (moved - base) / eps
-        A[rows, k * n : (k + 1) * n] -= np.eye(n)
-    A[N * n :, (N - 1) * n : N * n] = chain.jacobian(knots[-1])
-    return A
+def realise(arm: FloatingArm, path: OptimalPath, goal: np.ndarray, chain: SymbolicArm | None = None, **options) -> Realisation:
+    """A one-off :class:`Realiser` (options ``steps``, ``jacobian_steps``) applied to ``path`` (``tol``, ``max_iterations``)."""
+    build = {key: options.pop(key) for key in ("steps", "jacobian_steps") if key in options}
+    return Realiser(arm, chain, **build)(path, goal, **options)
 
 
 @dataclass(frozen=True)

@@ -173,30 +173,42 @@ def symbolic_arm(arm: FloatingArm, phi: ca.SX | None = None) -> SymbolicArm:
     frame = model.frames[arm.ee_frame_id]
     ee = positions[frame.parentJoint] + ca.mtimes(rotations[frame.parentJoint], ca.DM(frame.placement.translation))
 
-    def subtree(j: int) -> list[int]:
-        out = []
-        for i in bodies:
-            k = i
-            while k > 1 and k != j:
-                k = model.parents[k]
-            if k == j:
-                out.append(i)
-        return out
+    # Subtree sums, leaves first (Pinocchio numbers a parent before its children):
+    # mass M_S, first moment F_S = sum m_i c_i, and the inertia about the origin
+    # G_S = sum R_i I_i R_i^T + m_i (|c_i|^2 I - c_i c_i^T).
+    mass = {i: masses[i] for i in bodies}
+    first = {i: masses[i] * coms[i] for i in bodies}
+    second = {}
+    for i in bodies:
+        Ri = rotations[i]
+        second[i] = ca.mtimes([Ri, ca.DM(model.inertias[i].inertia), Ri.T]) + masses[i] * (
+            ca.dot(coms[i], coms[i]) * ca.DM.eye(3) - ca.mtimes(coms[i], coms[i].T)
+        )
+    for j in range(model.njoints - 1, 2, -1):
+        parent = model.parents[j]
+        if parent >= 2:
+            mass[parent] += mass[j]
+            first[parent] = first[parent] + first[j]
+            second[parent] = second[parent] + second[j]
 
+    # About the system CoM c: K_S = G_S - (2 c.F_S - M_S |c|^2) I + F_S c^T + c F_S^T - M_S c c^T, and
+    # revolute:  H[:, k] = K_S a + g_S x (a x (c - o)),  prismatic: H[:, k] = g_S x a,  g_S = F_S - M_S c.
     columns = []
     for name in arm.joint_names:
         j = model.getJointId(name)
         kind, a, o = axes_world[j]
-        col = ca.SX.zeros(3)
-        for i in subtree(j):
-            d = coms[i] - com
-            if kind == "R":
-                Ri = rotations[i]
-                inertia_world = ca.mtimes([Ri, ca.DM(model.inertias[i].inertia), Ri.T])
-                col += masses[i] * ca.cross(d, ca.cross(a, coms[i] - o)) + ca.mtimes(inertia_world, a)
-            else:
-                col += masses[i] * ca.cross(d, a)
-        columns.append(col)
+        g_S = first[j] - mass[j] * com
+        if kind == "R":
+            K_S = (
+                second[j]
+                - (2 * ca.dot(com, first[j]) - mass[j] * ca.dot(com, com)) * ca.DM.eye(3)
+                + ca.mtimes(first[j], com.T)
+                + ca.mtimes(com, first[j].T)
+                - mass[j] * ca.mtimes(com, com.T)
+            )
+            columns.append(ca.mtimes(K_S, a) + ca.cross(g_S, ca.cross(a, com - o)))
+        else:
+            columns.append(ca.cross(g_S, a))
     H_bm = ca.horzcat(*columns)
     held = tuple(arm.controlled_rows[k] - 3 for k in range(arm.m_b))
     H_held = H_bm[list(held), :]
