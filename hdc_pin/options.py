@@ -362,7 +362,7 @@ class PlannerOptions(_Options):
     optimal_intervals: int = option(16, "planner.optimal_intervals", integer(minimum=2, maximum=256))
     optimal_refinements: int = option(1, "planner.optimal_refinements", integer(minimum=0, maximum=4))
     optimal_clearance: bool = option(False, "planner.optimal_clearance", boolean)
-    optimal_after_evaluations: int = option(500, "planner.optimal_after_evaluations", integer(minimum=0))
+    optimal_after_evaluations: int = option(200, "planner.optimal_after_evaluations", integer(minimum=0))
 
 
 def _string(key: str, value: Any) -> str:

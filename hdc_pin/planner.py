@@ -274,7 +274,7 @@ def _shorter(ctx: SearchContext, slots: PlanResult, optimal: OptimalOutcome, sta
         candidate = _optimal_result(ctx, optimal, stages)
         if candidate.reached and candidate.arc < slots.arc:
             return candidate
-    return dataclasses.replace(slots, **extras)
+    return dataclasses.replace(slots, wall_time=ctx.elapsed, **extras)
 
 
 def _optimal_result(ctx: SearchContext, optimal: OptimalOutcome, stages: dict) -> PlanResult:

@@ -205,8 +205,6 @@ class Problem:
         self.collision_checker, self.disabled_collision_pairs = _collision_checker(task, arm, self.start)
         self.rollout: RolloutBackend = make_rollout(arm, self.start, rollout)
         self._fast_rollouts: dict[float, RolloutBackend] = {}  # by goal tolerance; shared by with_goal copies
-        #: What the planner builds once per model (the trajectory optimiser), shared by :meth:`with_goal` copies.
-        self.shared: dict = {}
         self.goal = self._goal_position(task)
         self.tolerance = task.goal.tolerance
         self.slots = space.segments

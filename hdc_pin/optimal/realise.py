@@ -149,10 +149,12 @@ class Realiser:
     interval ``k`` the path is the projected flow ``Phi_k`` of ``P(phi) v_k``
     from ``phi_k`` (:class:`.flow.ProjectedFlow`, reactionless at every
     instant). Residuals: the gaps ``Phi_k(phi_k, v_k) - phi_{k+1}`` and the
-    end-effector error ``c_0 + r(phi_N) - p_goal``. Each step takes the
-    least-norm solution of the linearised residuals (Jacobian blocks by AD of
-    a coarser RK4, ``h dv`` weighted like ``dphi``), halved until the residual
-    norm drops. The rates start at the chords ``(phi_{k+1} - phi_k) / h`` (the
+    end-effector error ``c_0 + r(phi_N) - p_goal``. Each step is the
+    least-norm solution ``A^T (A A^T)^-1 (-res)`` of the linearised residuals
+    (Jacobian ``A`` by AD of a coarser RK4, ``h dv`` weighted like ``dphi``),
+    halved until the residual norm drops; when no halving does, the
+    Levenberg-Marquardt steps ``A^T (A A^T + mu I)^-1 (-res)`` with growing
+    ``mu`` are tried. The rates start at the chords ``(phi_{k+1} - phi_k) / h`` (the
     optimiser's rates for degree 1). The result is closed when ``max_gap``
     and ``ee_error`` are small; otherwise it is the best path found (each
     piece reactionless, the gaps jumps).
@@ -217,21 +219,24 @@ class Realiser:
                 A[rows, k * n : (k + 1) * n] -= np.eye(n)
                 A[rows, N * n + k * n : N * n + (k + 1) * n] = A_v[k] / dts[k]
             A[N * n :, (N - 1) * n : N * n] = self.chain.jacobian(knots[-1])
-            try:  # least-norm step A^T (A A^T)^-1 (-res): A has full row rank (the -I blocks, J on the end)
-                delta = A.T @ np.linalg.solve(A @ A.T, -res)
-            except np.linalg.LinAlgError:
-                delta = np.linalg.lstsq(A, -res, rcond=None)[0]
-            step = 1.0
-            while step > 1e-3:
+            AAt = A @ A.T
+            scale = float(np.trace(AAt)) / len(AAt)
+            accepted = False
+            # the Gauss-Newton step, halved until the residual drops; if none does, Levenberg-Marquardt
+            trials = [(0.0, 0.5**i) for i in range(10)] + [(10.0**e, 1.0) for e in range(-8, 3)]
+            for mu, step in trials:
+                try:
+                    delta = A.T @ np.linalg.solve(AAt + mu * scale * np.eye(len(AAt)), -res)
+                except np.linalg.LinAlgError:
+                    delta = np.linalg.lstsq(A, -res, rcond=None)[0]
                 trial_knots = knots.copy()
                 trial_knots[1:] += step * delta[: N * n].reshape(N, n)
                 trial_rates = rates + step * delta[N * n :].reshape(N, n) / dts[:, None]
                 trial = residual(trial_knots, trial_rates)
                 if np.linalg.norm(trial) < np.linalg.norm(res):
-                    knots, rates, res = trial_knots, trial_rates, trial
+                    knots, rates, res, accepted = trial_knots, trial_rates, trial, True
                     break
-                step /= 2.0
-            else:
+            if not accepted:
                 break
         pieces = tuple(_segment(field, knots[k], rates[k], times[k], dts[k], self.steps) for k in range(N))
         gaps = np.array([pieces[k].joints[-1] - knots[k + 1] for k in range(N)])

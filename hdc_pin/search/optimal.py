@@ -3,8 +3,7 @@
 1. **Optimise** (:class:`hdc_pin.optimal.hermite.HermiteOptimizer`, CasADi and
    IPOPT): the joint path of least energy whose rates are reactionless at
    every collocation point, end effector at the goal, joints within the
-   limits. Built once per arm and number of intervals, kept with the problem
-   (its copies for other goals share it).
+   limits. Built once per arm and settings in a process (:data:`CACHE_SIZE`).
 2. **Realise** (:func:`hdc_pin.search.track.track_path`): the path followed by
    single primitives, each step a symmetric composition of the least-arc
    split of the path's displacement.
@@ -71,24 +70,48 @@ class OptimalOutcome:
     intervals: int = 0
 
 
+#: Optimisers built in this process, by arm and settings (building one takes seconds; the
+#: problems of a map, a benchmark or a test session share them). At most this many are kept.
+CACHE_SIZE = 8
+_OPTIMIZERS: dict[tuple, object] = {}
+
+
+def _arm_key(problem: Problem) -> tuple:
+    """What the optimiser of an arm depends on: the model (URDF text), the planned and locked joints, the limits."""
+    arm = problem.arm
+    return (
+        hash(arm.urdf_text),
+        arm.end_effector,
+        arm.joint_names,
+        arm.controlled_axes,
+        tuple(sorted(arm.locked_joints.items())),
+        tuple(arm.lower.tolist()),
+        tuple(arm.upper.tolist()),
+    )
+
+
 def optimizer_for(problem: Problem, options: PlannerOptions, intervals: int):
-    """The Hermite-Simpson optimiser of the problem's arm for these options and intervals
-    (built once, shared by the problem's copies for other goals)."""
+    """The Hermite-Simpson optimiser of the problem's arm for these options and intervals (built once per process)."""
     clear = problem.avoids_collisions and options.optimal_clearance
-    key = (intervals, clear, options.limit_margin)
-    cache = problem.shared.setdefault("optimizers", {})
-    if key not in cache:
+    key = (_arm_key(problem), intervals, clear, options.limit_margin, problem.task.collision.collision_margin if clear else None)
+    if key not in _OPTIMIZERS:
         from ..optimal.clearance import clearance_constraints  # CasADi: imported when the stage runs
         from ..optimal.hermite import HermiteOptimizer
         from ..optimal.symbolic import symbolic_arm
 
-        chain = cache.get("chain") or cache.setdefault("chain", symbolic_arm(problem.arm))
+        chain_key = ("chain", _arm_key(problem))
+        chain = _OPTIMIZERS.get(chain_key) or symbolic_arm(problem.arm)
         clearance = None
         if clear:
             margin = problem.task.collision.collision_margin + CLEARANCE_SAFETY
             clearance = clearance_constraints(chain, problem.collision_checker, margin)
-        cache[key] = HermiteOptimizer(problem.arm, intervals=intervals, limit_margin=4 * options.limit_margin, chain=chain, clearance=clearance)
-    return cache[key]
+        while len(_OPTIMIZERS) >= 2 * CACHE_SIZE:
+            _OPTIMIZERS.pop(next(iter(_OPTIMIZERS)))
+        _OPTIMIZERS[chain_key] = chain
+        _OPTIMIZERS[key] = HermiteOptimizer(
+            problem.arm, intervals=intervals, limit_margin=4 * options.limit_margin, chain=chain, clearance=clearance
+        )
+    return _OPTIMIZERS[key]
 
 
 def plan_optimal(ctx: SearchContext, deadline: float | None = None) -> OptimalOutcome:
