@@ -20,20 +20,21 @@ from __future__ import annotations
 
 import math
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from ..planfile.write import write_plan
-from ..planner import explain, plan
+from ..planner import plan
 from ..problem import Problem
 from ..robot import Bus, RobotSpec
 from ..scenario import load_task
 from ..search.optimal import optimizer_for
 from ..task import Goal, PlanningTask
 from . import SCENARIOS
+from .sweep import verified_row
 
 #: The scenario arms of the benchmark (every spatial scenario).
 SCENARIO_ARMS = tuple(SCENARIOS / f"{name}_satellite.toml" for name in ("ur5", "panda", "kinova"))
@@ -98,9 +99,9 @@ def extra_arm_problems() -> list[tuple[str, Problem]]:
     return [(extra.name, Problem(extra.task())) for extra in EXTRA_ARMS]
 
 
-def arm_problems(include_extra: bool = True) -> list[tuple[str, Problem]]:
-    """``(name, problem)`` of every benchmark arm: the spatial scenarios, then :data:`EXTRA_ARMS`."""
-    out = [(path.stem, Problem(load_task(path))) for path in SCENARIO_ARMS]
+def arm_problems(scenarios: Sequence[str | Path] = SCENARIO_ARMS, include_extra: bool = True) -> list[tuple[str, Problem]]:
+    """``(name, problem)`` of the benchmark arms: the scenarios' (by file stem), then :data:`EXTRA_ARMS`."""
+    out = [(Path(path).stem, Problem(load_task(path))) for path in scenarios]
     return out + (extra_arm_problems() if include_extra else [])
 
 
@@ -134,19 +135,12 @@ def bench_configs(
                     "arm": name,
                     "target": k,
                     "distance": float(np.linalg.norm(target - problem.rollout.ee_start_world)),
-                    "reached": bool(result.reached and report["goal_reached"]),
-                    "mode": result.mode,
-                    "error": result.error if math.isfinite(result.error) else None,
-                    "segments": result.segment_count,
-                    "arc": result.arc,
+                    **verified_row(result, report, goal),
                     "continuous_arc": continuous,
-                    "evaluations": result.evaluations,
-                    "wall_time": result.wall_time,
                     "stages": dict(result.stages),
-                    "attitude_deviation": report["attitude_deviation_max"],
-                    "collision_distance_min": report["collision_distance_min"],
-                    "reason": explain(result, goal),
                 }
+                if not math.isfinite(row["error"]):
+                    row["error"] = None
                 rows.append(row)
                 if progress:
                     progress(row)

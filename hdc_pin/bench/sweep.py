@@ -26,6 +26,25 @@ def sweep_directions(problem) -> list[np.ndarray]:
     return [np.array([np.cos(a), np.sin(a), 0.0]) for a in angles]
 
 
+def verified_row(result, report: dict, goal: Problem) -> dict:
+    """The columns of one planned and verified goal: reached (plan and verify), mode, error [m], segments,
+    arc [rad], evaluations, wall time [s], verify's attitude deviation [rad], closest approach [m] and
+    joint-limit margin [rad], and the reason of a miss."""
+    return {
+        "reached": bool(result.reached and report["goal_reached"]),
+        "mode": result.mode,
+        "error": result.error,
+        "segments": result.segment_count,
+        "arc": result.arc,
+        "evaluations": result.evaluations,
+        "wall_time": result.wall_time,
+        "attitude_deviation": report["attitude_deviation_max"],
+        "collision_distance_min": report["collision_distance_min"],
+        "joint_limit_margin": report["joint_limit_margin"],
+        "reason": explain(result, goal),
+    }
+
+
 def bench_sweep(
     scenario: str | Path,
     *,
@@ -58,17 +77,7 @@ def bench_sweep(
                     "scenario": scenario.stem,
                     "distance": distance,
                     "direction": [round(float(v), 4) for v in direction],
-                    "reached": bool(result.reached and report["goal_reached"]),
-                    "mode": result.mode,
-                    "error": result.error,
-                    "segments": result.segment_count,
-                    "arc": result.arc,
-                    "evaluations": result.evaluations,
-                    "wall_time": result.wall_time,
-                    "attitude_deviation": report["attitude_deviation_max"],
-                    "collision_distance_min": report["collision_distance_min"],
-                    "joint_limit_margin": report["joint_limit_margin"],
-                    "reason": explain(result, goal),
+                    **verified_row(result, report, goal),
                 }
                 rows.append(row)
                 if progress:

@@ -108,16 +108,12 @@ def run_bench_planner(args: argparse.Namespace) -> int:
 
 def _run_configs(args: argparse.Namespace, scenarios: list) -> int:
     """``bench planner --configs N``: random-configuration targets per arm."""
-    from ..bench.configs import SCENARIO_ARMS, bench_configs, extra_arm_problems, format_configs_table, summarize_configs
+    from ..bench.configs import SCENARIO_ARMS, arm_problems, bench_configs, format_configs_table, summarize_configs
     from ..options import check_positive
-    from ..problem import Problem
-    from ..scenario import load_task
 
     check_count("--configs", args.configs, 1)
     check_positive("--spread", args.spread)
-    arms = [(Path(s).stem, Problem(load_task(s))) for s in (scenarios or SCENARIO_ARMS)]
-    if args.extra_arms:
-        arms += extra_arm_problems()
+    arms = arm_problems(scenarios or SCENARIO_ARMS, include_extra=args.extra_arms)
     changes = {k: v for k, v in (("mode", args.mode), ("max_time", args.max_time)) if v is not None}
     rows = bench_configs(args.configs, spread=args.spread, budget=args.budget, arms=arms, progress=_progress, changes=changes)
     summary = summarize_configs(rows)

@@ -37,6 +37,7 @@ import numpy as np
 
 from ..exceptions import OptionError
 from ..model import FloatingArm
+from .collocation import resample_path
 from .ik import solve_ik
 from .symbolic import SymbolicArm, symbolic_arm
 
@@ -183,8 +184,6 @@ class HermiteOptimizer:
             end, _ = solve_ik(self.chain, target, start, self.lower, self.upper)
             path = start + np.linspace(0.0, 1.0, N + 1)[:, None] * (end - start)
         else:
-            from .collocation import resample_path
-
             path = resample_path(np.asarray(guess, dtype=float), N + 1)
         path = np.clip(path, self.lower, self.upper)
         path[0] = start

@@ -27,7 +27,6 @@ refused with the pair if it comes too close.
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass, field
 
@@ -118,9 +117,9 @@ def plan_optimal(ctx: SearchContext, deadline: float | None = None) -> OptimalOu
     """Optimise, realise and polish a path to the goal (see the module docstring)."""
     problem, options = ctx.problem, ctx.options
     outcome = OptimalOutcome()
+    stages = outcome.stages
     intervals = options.optimal_intervals
-    add = outcome.stages.setdefault
-    for attempt in range(options.optimal_refinements + 1):
+    for _ in range(options.optimal_refinements + 1):
         if deadline is not None and time.perf_counter() > deadline:
             outcome.reason = outcome.reason or "the time limit was reached in the optimal stage"
             break
@@ -129,28 +128,27 @@ def plan_optimal(ctx: SearchContext, deadline: float | None = None) -> OptimalOu
         optimizer = optimizer_for(problem, options, intervals)
         path = optimizer.solve(problem.start, problem.goal)
         t1 = time.perf_counter()
-        outcome.stages["optimiser"] = add("optimiser", 0.0) + (t1 - t0)
+        stages["optimiser"] = stages.get("optimiser", 0.0) + (t1 - t0)
         if not path.success:
             outcome.reason = f"the trajectory optimiser did not converge ({path.status}, {intervals} intervals)"
             intervals *= 2
             continue
         outcome.continuous_arc = path.arc
         tracked = track_path(problem, path.dense(KNOTS_PER_INTERVAL), max_arc=MAX_ARC_RATIO * path.arc + 1.0)
-        if sum(seg.duration for seg in tracked.segments) > MAX_ARC_RATIO * path.arc + 1.0:
-            outcome.stages["realisation"] = add("realisation", 0.0) + (time.perf_counter() - t1)
+        t2 = time.perf_counter()
+        stages["realisation"] = stages.get("realisation", 0.0) + (t2 - t1)
+        if tracked.gave_up:
             outcome.reason = (
                 f"the primitives cannot follow the optimised path of {intervals} intervals (more than {MAX_ARC_RATIO:g} x "
                 f"its arc of {path.arc:.3g} rad)"
             )
             intervals *= 2
             continue
-        t2 = time.perf_counter()
-        outcome.stages["realisation"] = add("realisation", 0.0) + (t2 - t1)
         polished = polish_sequence(
             problem, tracked.segments, target=ctx.target, limit_margin=options.limit_margin, arc_iterations=ARC_ITERATIONS
         )
         t3 = time.perf_counter()
-        outcome.stages["polish"] = add("polish", 0.0) + (t3 - t2)
+        stages["polish"] = stages.get("polish", 0.0) + (t3 - t2)
         ctx.ledger.note("optimal_rollouts", polished.rollouts)
         segments = [s for s in polished.segments if s.duration > 0]
         e = ctx.answer(point_key([s.primitive for s in segments], [s.duration for s in segments]))
@@ -167,9 +165,8 @@ def plan_optimal(ctx: SearchContext, deadline: float | None = None) -> OptimalOu
             j = int(np.argmin(problem.arm.limit_margin(e.joints)))
             outcome.reason = f"the realised path comes within {max(e.margin, 0.0):.4f} rad of a limit of {problem.arm.joint_names[j]}"
         else:
-            error = e.error if math.isfinite(e.error) else math.inf
             outcome.reason = (
-                f"the realisation ends {error:.3g} m from the goal (it strayed {tracked.deviation:.3g} rad from the "
+                f"the realisation ends {e.error:.3g} m from the goal (it strayed {tracked.deviation:.3g} rad from the "
                 f"optimised path of {intervals} intervals)"
             )
             intervals *= 2

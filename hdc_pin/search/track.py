@@ -10,18 +10,15 @@ split into primitive motions
     d ~ sum_a t_a f_a(phi),     t_a >= 0,     minimising  sum_a t_a |f_a(phi)|
 
 over every allowed signed primitive ``a`` (``f_a`` its joint rate, unit
-speed in ``unit`` rate mode): the primitive arc of the step, an LP whose
-solution uses at most ``n - m_b`` primitives. Since ``d`` is not exactly
-reactionless (the knots are a discretisation, the tracking deviates), the
-LP matches the projection of ``d`` on the span of the fields and the rest is
-left to the next knot. The primitives are then rolled out one after the
-other from ``phi`` (exactly reactionless: each is a primitive's curve), in
-an order that alternates from one knot to the next so that neighbouring
-knots share their boundary primitive (one segment instead of two, and a
-symmetric, second-order splitting). Tracking from the configuration
-actually reached, not from the knot, keeps the splitting error
-(``O(|d|^2)`` per knot, the fields' brackets) from accumulating: the
-sequence stays in a tube around the path whose width the knot spacing sets.
+speed in ``unit`` rate mode): the primitive arc of the step, whose solution
+uses at most ``n - m_b`` primitives (:func:`split_step`). Since ``d`` is not
+exactly reactionless (the knots are a discretisation, the tracking
+deviates), the split matches the projection of ``d`` on the span of the
+fields and the rest is left to the next knot. The primitives are then
+rolled out from ``phi`` as a symmetric composition (:func:`symmetric_steps`;
+exactly reactionless: each is a primitive's curve). Tracking from the
+configuration actually reached, not from the knot, keeps the splitting
+error from accumulating: the sequence stays in a tube around the path.
 
 :func:`polish_sequence` then moves the durations of the *whole* sequence to
 the goal (Gauss-Newton on the end-effector residual, minimum-norm steps, so
@@ -43,6 +40,7 @@ from ..exceptions import SingularPrimitive
 from ..problem import Problem
 from ..rollout import RolloutEnd, Segment
 from .nnls import nnls
+from .steer import append_segments, arc_of
 
 #: Weight of the least-squares match against the arc in the step split (:func:`split_step`) [1/rad].
 MATCH_WEIGHT = 1e6
@@ -60,12 +58,14 @@ class Tracked:
         deviation: Largest joint-space distance between a knot and the configuration
             the tracking reached there [rad].
         singular: A primitive that was singular somewhere (skipped there), else None.
+        gave_up: The steps added up to more than ``max_arc`` before the last knot.
     """
 
     segments: tuple[Segment, ...]
     end: RolloutEnd
     deviation: float
     singular: int | None
+    gave_up: bool = False
 
 
 def primitive_fields(problem: Problem, phi: np.ndarray, codes: Sequence[int]) -> tuple[list[int], np.ndarray]:
@@ -121,15 +121,6 @@ def symmetric_steps(codes: Sequence[int], durations: np.ndarray) -> list[Segment
     return first + [Segment(*middle)] + first[::-1]
 
 
-def append(sequence: list[Segment], added: Sequence[Segment]) -> None:
-    """Append segments, merging one with the sequence's last when they have the same signed primitive."""
-    for seg in added:
-        if sequence and sequence[-1].primitive == seg.primitive:
-            sequence[-1] = Segment(seg.primitive, sequence[-1].duration + seg.duration)
-        else:
-            sequence.append(seg)
-
-
 #: Largest splitting error of one step [rad] before it is halved (:func:`track_path`).
 TUBE = 0.01
 #: Most halvings of one step of the path.
@@ -161,18 +152,21 @@ def track_path(
 
     Each step towards the next knot is a symmetric composition of the
     primitives of its least-arc split (:func:`split_step`,
-    :func:`symmetric_steps`), rolled out from where the tracking is. A step
-    that ends farther than ``tube`` [rad] from its knot is halved (the
-    straight line between the knots gives the half-way target), at most
-    :data:`MAX_HALVINGS` times.
+    :func:`symmetric_steps`), rolled out from where the tracking is, and
+    appended with :func:`~hdc_pin.search.steer.append_segments` (a repeated
+    primitive merges, an opposite one cancels). A step whose splitting error
+    (the distance between where it ends and the first-order prediction
+    ``phi + sum t_a f_a``) exceeds ``tube`` [rad] is halved (the straight
+    line to the knot gives the half-way target), at most :data:`MAX_HALVINGS`
+    times.
 
     Args:
         problem: The planning problem (its rollout at the task's fidelity).
         knots: The path's knots [rad]; ``knots[0]`` is the start.
         codes: The signed primitives allowed (default: every one of the problem's, both signs).
         tube: Largest splitting error of one step [rad] before it is halved.
-        max_arc: Stop once the sequence's joint arc exceeds this [rad] (a path the
-            primitives cannot follow costs far more arc than its own).
+        max_arc: Give up once the steps taken add up to more arc than this [rad]
+            (a path the primitives cannot follow costs far more arc than its own).
 
     Returns:
         The sequence, its end and how far the tracking strayed from the knots.
@@ -180,8 +174,9 @@ def track_path(
     codes = [c for c in (codes if codes is not None else problem.allowed_primitives) if c != 0]
     phi = np.array(problem.start, dtype=float)
     sequence: list[Segment] = []
-    deviation = 0.0
+    deviation = spent = 0.0
     singular = None
+    gave_up = False
     pending = [np.asarray(k, dtype=float) for k in knots[:0:-1]]  # a stack: the next knot last
     depth = [0] * len(pending)
     while pending:
@@ -194,13 +189,15 @@ def track_path(
         if hit is not None:
             singular = hit
             continue  # skip a step that meets a singular configuration
-        append(sequence, steps)
+        append_segments(sequence, steps)
         phi = reached
         deviation = max(deviation, float(np.linalg.norm(reached - target)))
-        if sum(seg.duration for seg in sequence) > max_arc:
+        spent += arc_of(steps)
+        if spent > max_arc:
+            gave_up = True
             break
     end = problem.rollout.end_state(sequence) if sequence else problem.rollout.end_state([Segment(0, 0.0)])
-    return Tracked(tuple(sequence), end, deviation, singular)
+    return Tracked(tuple(sequence), end, deviation, singular, gave_up)
 
 
 @dataclass(frozen=True)
