@@ -142,6 +142,14 @@ class CollisionChecker:
         self._set_margin(max(margin, 0.0))
         return bool(pin.computeCollisions(self.arm.model, self._model_data, self.geometry, self.data, q, True))
 
+    def colliding_pairs(self, q: np.ndarray, margin: float = 0.0) -> list[int]:
+        """Indices (in ``geometry.collisionPairs``) of every checked pair closer than ``margin`` [m, >= 0] at ``q``."""
+        if not self.geometry.collisionPairs:
+            return []
+        self._set_margin(max(margin, 0.0))
+        pin.computeCollisions(self.arm.model, self._model_data, self.geometry, self.data, q, False)
+        return [k for k, result in enumerate(self.data.collisionResults) if result.isCollision()]
+
     def first_colliding_sample(self, joints: np.ndarray, margin: float = 0.0) -> int | None:
         """Index of a sample of a path ``joints`` (N, n planned joints) where some checked pair is
         closer than ``margin`` [m], or None if every sample is clear.

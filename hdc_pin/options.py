@@ -322,8 +322,8 @@ class PlannerOptions(_Options):
         optimal_after_evaluations: ``auto`` mode: a slot plan that took more evaluations than this
             is compared with the optimal stage's, and the shorter verified one kept.
         optimal_clearance: Collision clearance as constraints of the optimiser (a sphere cover,
-            :mod:`hdc_pin.optimal.clearance`); off by default: IPOPT does not yet converge with them
-            in reasonable time (docs/method.md).
+            :mod:`hdc_pin.optimal.clearance`), held for the pairs the unconstrained path brings
+            too close, activated in rounds (:mod:`hdc_pin.search.optimal`); false: none.
         search_rollout: ``"fast"``: the slot search rolls out at the fast fidelity
             (:mod:`hdc_pin.rollout.fidelity`) and the answer again at the task's own
             (``"fine"``), polished there if it misses; ``"fine"``: the search uses the task's own.
@@ -361,7 +361,7 @@ class PlannerOptions(_Options):
     optimal: bool = option(True, "planner.optimal", boolean)
     optimal_intervals: int = option(16, "planner.optimal_intervals", integer(minimum=2, maximum=256))
     optimal_refinements: int = option(1, "planner.optimal_refinements", integer(minimum=0, maximum=4))
-    optimal_clearance: bool = option(False, "planner.optimal_clearance", boolean)
+    optimal_clearance: bool = option(True, "planner.optimal_clearance", boolean)
     optimal_after_evaluations: int = option(200, "planner.optimal_after_evaluations", integer(minimum=0))
 
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 from conftest import PAPER_SCENARIO, ROOT
@@ -90,12 +92,22 @@ def test_optimal_mode_reaches_a_nearby_goal_and_records_its_stages(ur5, tmp_path
 
 
 def test_optimal_mode_says_why_it_misses(ur5):
-    """+x 12 cm: the least-energy path sweeps the wrist through the bus; the stage names the pair."""
+    """+x 12 cm without clearance rows: the least-energy path is not one the primitives can realise
+    (the wrist sweeps through the bus, or the realisation runs into a limit); the stage names the
+    collision pair or the joint, both of this model."""
     goal = ur5.with_goal(ur5.rollout.ee_start_world + [0.12, 0.0, 0.0])
-    result = hdc_pin.plan(goal, options=ur5.task.planner.replace(mode="optimal", optimal_refinements=0))
-    assert not result.reached and result.mode == "optimal"  # collisions are not yet constraints of the optimiser
+    options = ur5.task.planner.replace(mode="optimal", optimal_refinements=0, optimal_clearance=False)
+    result = hdc_pin.plan(goal, options=options)
+    assert not result.reached and result.mode == "optimal"
     why = explain(result, goal)
-    assert why == "optimal stage: the optimised path comes closer than the collision margin between satellite_0 and wrist_3_link_0", why
+    pair = re.fullmatch(r"optimal stage: the optimised path comes closer than the collision margin between (\S+) and (\S+)", why)
+    limit = re.fullmatch(r"optimal stage: the realised path comes within \d\.\d{4} rad of a limit of (\S+)", why)
+    assert pair or limit, why
+    if pair:
+        names = {g.name for g in goal.collision_checker.geometry.geometryObjects}
+        assert set(pair.groups()) <= names, why
+    else:
+        assert limit.group(1) in goal.arm.joint_names, why
 
 
 def test_bench_configs_plans_and_verifies_random_configuration_targets(capsys):
@@ -120,3 +132,20 @@ def test_bench_configs_bad_flags_exit_2(flags, message, capfd):
     from conftest import exit_2
 
     exit_2(capfd, ["bench", "planner", *flags], message)
+
+
+def test_tracking_follows_the_path_increments_not_its_knots(ur5):
+    """The optimiser's path is reactionless only at its collocation points: aiming at its knots, a
+    tracking's leftover (the part no primitive moves along) grew step by step (measured on this goal:
+    2.9 rad off the path, 23.5 rad of arc for a 1.36 rad path). Following the path's increments from
+    where the tracking is, with the reachable part of the offset corrected, it stays close."""
+    from hdc_pin.bench.configs import random_configuration_targets
+    from hdc_pin.search.optimal import optimizer_for, solve_clear
+
+    goal = ur5.with_goal(random_configuration_targets(ur5, 4, spread=0.5, seed=0)[3])
+    path, close = solve_clear(goal, optimizer_for(goal, goal.task.planner, 16))
+    assert path.success and not close
+    tracked = track_path(goal, path.dense(2))
+    assert tracked.deviation < 0.1
+    assert sum(s.duration for s in tracked.segments) <= 1.5 * path.arc
+    assert np.linalg.norm(tracked.end.ee_world - goal.goal) < 0.01  # the polish closes the rest

@@ -62,12 +62,14 @@ class ExtraArm:
 #: Arms no scenario names (documented in docs/benchmarks.md). Each start is the best of 400
 #: random collision-free configurations 0.6 rad inside the limits by the smallest singular
 #: value of ``J* N`` (the end-effector Jacobian on the reactionless null space): where it is
-#: near zero the end effector has a direction that only bracket motion reaches.
+#: near zero the end effector has a direction that only bracket motion reaches. The Bravo's is
+#: the best of those also 2 cm clear on every pair whose distance changes with the joints (its
+#: first pick had link5 0.6 mm outside the collision margin of the bus: most motions collided).
 EXTRA_ARMS = (
     ExtraArm("ur10", "tool0", (0.86, -0.89, 1.93, -1.88, -2.16, -0.53)),
     ExtraArm("xarm7", "link_eef", (-1.06, 0.58, 0.93, 0.46, -0.9, 2.02, 0.78)),
     ExtraArm("z1", "gripperStator", (1.59, 0.88, -2.22, -0.6, -0.03, -1.14), joints=("joint1", "joint2", "joint3", "joint4", "joint5", "joint6")),
-    ExtraArm("bravo7_no_ee", "end_effector_ball", (0.54, 1.54, 2.24, -2.51, 0.78, -1.53)),
+    ExtraArm("bravo7_no_ee", "end_effector_ball", (2.44, 1.97, 2.0, 2.42, 0.96, 2.03)),
     ExtraArm("talos_arm", "gripper_left_motor_single_link", (0.82, 1.66, -1.29, 1.17, -0.53, -0.09),
              joints=("arm_left_2_joint", "arm_left_3_joint", "arm_left_4_joint", "arm_left_5_joint", "arm_left_6_joint", "arm_left_7_joint"),
              mount_z=0.8),  # its shoulder link hangs below the mount: on a 0.3 m post

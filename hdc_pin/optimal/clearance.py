@@ -75,8 +75,24 @@ def _spheres(joint: int, centre: np.ndarray, axes: np.ndarray, half: np.ndarray)
     return [Sphere(joint, centre + axes[:, long] * t, radius) for t in offsets]
 
 
-def clearance_constraints(chain: SymbolicArm, checker: CollisionChecker, margin: float) -> ca.Function:
-    """``phi -> g`` (k,): the clearance constraints of the checker's pairs, each ``>= 0`` when clear (module docstring)."""
+@dataclass(frozen=True, eq=False)
+class ClearanceRows:
+    """The clearance constraints of the checker's pairs.
+
+    Attributes:
+        function: ``phi -> g`` (k,), each row ``>= 0`` when clear (module docstring).
+        pairs: (k,) index of each row's pair in the checker's ``collisionPairs``.
+    """
+
+    function: ca.Function
+    pairs: np.ndarray
+
+    def __call__(self, phi):
+        return self.function(phi)
+
+
+def clearance_constraints(chain: SymbolicArm, checker: CollisionChecker, margin: float) -> ClearanceRows:
+    """The clearance constraints of the checker's pairs (:class:`ClearanceRows`, module docstring)."""
     objects = checker.geometry.geometryObjects
     shapes: dict[int, list] = {}
     for index, obj in enumerate(objects):
@@ -90,8 +106,8 @@ def clearance_constraints(chain: SymbolicArm, checker: CollisionChecker, margin:
     def point(joint: int, local: np.ndarray) -> ca.SX:
         return chain.positions[joint] + ca.mtimes(chain.rotations[joint], ca.DM(local))
 
-    rows = []
-    for pair in checker.geometry.collisionPairs:
+    rows, owners = [], []
+    for index, pair in enumerate(checker.geometry.collisionPairs):
         a, b = shapes[pair.first], shapes[pair.second]
         for sa in a:
             for sb in b:
@@ -108,4 +124,6 @@ def clearance_constraints(chain: SymbolicArm, checker: CollisionChecker, margin:
                 else:
                     d = point(sa.joint, sa.centre) - point(sb.joint, sb.centre)
                     rows.append(ca.sumsqr(d) - (sa.radius + sb.radius + margin) ** 2)
-    return ca.Function("clearance", [phi], [ca.vertcat(*rows) if rows else ca.SX.zeros(0)], {"cse": True})
+                owners.append(index)
+    function = ca.Function("clearance", [phi], [ca.vertcat(*rows) if rows else ca.SX.zeros(0)], {"cse": True})
+    return ClearanceRows(function, np.array(owners, dtype=int))

@@ -30,6 +30,7 @@ and unbounded it swings there.
 from __future__ import annotations
 
 import time
+from collections.abc import Collection
 from dataclasses import dataclass
 
 import casadi as ca
@@ -37,6 +38,7 @@ import numpy as np
 
 from ..exceptions import OptionError
 from ..model import FloatingArm
+from .clearance import ClearanceRows
 from .collocation import resample_path
 from .ik import solve_ik
 from .symbolic import SymbolicArm, symbolic_arm
@@ -46,6 +48,8 @@ GOAL_TOL = 1e-6
 #: Largest motion of a joint between two knots, and (times N) largest knot rate [rad]: keeps
 #: the cubic from swinging between its collocation points, where nothing is checked.
 MAX_CHORD = 1.0
+#: IPOPT stops a solve after this long [s] (a solve that has not converged by then rarely does).
+MAX_WALL_TIME = 20.0
 #: Gauss-Legendre 3-point rule on [0, 1]: (node, weight).
 GAUSS_3 = ((0.5 - 0.1 * 15**0.5, 5 / 18), (0.5, 8 / 18), (0.5 + 0.1 * 15**0.5, 5 / 18))
 
@@ -106,13 +110,14 @@ class HermiteOptimizer:
         limit_margin: Knots stay this far inside the joint limits [rad].
         tol: IPOPT's tolerance.
         max_iter: IPOPT's iteration limit.
+        max_wall_time: IPOPT's time limit per solve [s].
         hessian: ``"exact"`` or ``"limited-memory"``.
         chain: A symbolic arm to reuse.
         max_chord: Largest joint motion between knots [rad] (:data:`MAX_CHORD`).
-        clearance: ``phi -> g`` clearance constraints (``>= 0`` when clear;
+        clearance: The clearance rows (``>= 0`` when clear;
             :func:`hdc_pin.optimal.clearance.clearance_constraints`), held at the
-            knots (a row the start already misses may not get worse there); None:
-            collisions are not constraints.
+            knots for the pairs a solve activates (a row the start already misses
+            may not get worse there); None: collisions are not constraints.
     """
 
     def __init__(
@@ -125,7 +130,8 @@ class HermiteOptimizer:
         hessian: str = "exact",
         chain: SymbolicArm | None = None,
         max_chord: float = MAX_CHORD,
-        clearance: ca.Function | None = None,
+        clearance: ClearanceRows | None = None,
+        max_wall_time: float = MAX_WALL_TIME,
     ) -> None:
         if not isinstance(intervals, int) or intervals < 1:
             raise OptionError("optimal.intervals", f"must be an integer >= 1, got {intervals!r}")
@@ -167,27 +173,45 @@ class HermiteOptimizer:
                 self._clearances += int(rows.numel())
                 g.append(rows)
         opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.tol": tol,
-                "ipopt.constr_viol_tol": tol, "ipopt.max_iter": max_iter}  # fmt: skip
+                "ipopt.constr_viol_tol": tol, "ipopt.max_iter": max_iter, "ipopt.max_wall_time": float(max_wall_time)}  # fmt: skip
         if hessian == "limited-memory":
             opts["ipopt.hessian_approximation"] = "limited-memory"
         nlp = {"x": ca.vertcat(ca.vec(X), ca.vec(V)), "p": P, "f": energy, "g": ca.vertcat(*g)}
         self.solver = ca.nlpsol("hermite", "ipopt", nlp, opts)
         self.build_time = time.perf_counter() - t0
 
-    def solve(self, start: np.ndarray, goal: np.ndarray, guess: np.ndarray | None = None) -> HermitePath:
-        """Optimise from ``start`` (n,) to the world point ``goal`` (3,); ``guess`` a joint path (K, n) or None (a line to IK)."""
+    @property
+    def has_clearance(self) -> bool:
+        """The NLP carries clearance rows (:meth:`solve`'s ``active_pairs`` choose which hold)."""
+        return self._clearance is not None
+
+    def solve(
+        self, start: np.ndarray, goal: np.ndarray, guess: np.ndarray | HermitePath | None = None, active_pairs: Collection[int] | None = None
+    ) -> HermitePath:
+        """Optimise from ``start`` (n,) to the world point ``goal`` (3,).
+
+        Args:
+            guess: A joint path (K, n) to start from, a previous solution (its knots and rates
+                as they are), or None (a straight line to an IK solution).
+            active_pairs: The collision pairs (indices in the checker's ``collisionPairs``) whose
+                clearance rows hold; None: every pair's. Without clearance rows: ignored.
+        """
         n, N = self.arm.n, self.intervals
         start = np.asarray(start, dtype=float)
         c0 = np.asarray(self._f_c(start)).ravel()
         target = np.asarray(goal, dtype=float) - c0
-        if guess is None:
-            end, _ = solve_ik(self.chain, target, start, self.lower, self.upper)
-            path = start + np.linspace(0.0, 1.0, N + 1)[:, None] * (end - start)
+        if isinstance(guess, HermitePath) and guess.joints.shape == (N + 1, n):  # a previous solution, as it was
+            path, rates = np.clip(guess.joints, self.lower, self.upper), np.clip(guess.rates, -N * self.max_chord, N * self.max_chord)
+            path[0] = start
         else:
-            path = resample_path(np.asarray(guess, dtype=float), N + 1)
-        path = np.clip(path, self.lower, self.upper)
-        path[0] = start
-        rates = np.gradient(path, 1.0 / N, axis=0)
+            if guess is None:
+                end, _ = solve_ik(self.chain, target, start, self.lower, self.upper)
+                path = start + np.linspace(0.0, 1.0, N + 1)[:, None] * (end - start)
+            else:
+                path = resample_path(np.asarray(guess.dense(1) if isinstance(guess, HermitePath) else guess, dtype=float), N + 1)
+            path = np.clip(path, self.lower, self.upper)
+            path[0] = start
+            rates = np.gradient(path, 1.0 / N, axis=0)
         x0 = np.concatenate([path[1:].ravel(), rates.ravel()])
         v_max = self.max_chord / (1.0 / N)  # a knot rate moves no joint more than a chord in one interval
         lbx = np.concatenate([np.tile(self.lower, N), np.full(n * (N + 1), -v_max)])
@@ -195,6 +219,8 @@ class HermiteOptimizer:
         t0 = time.perf_counter()
         # a clearance the start already misses (the sphere cover is coarser than the geometry) may not get worse
         relaxed = np.zeros(0) if self._clearance is None else np.minimum(0.0, np.asarray(self._clearance(start)).ravel())
+        if self._clearance is not None and active_pairs is not None:
+            relaxed = np.where(np.isin(self._clearance.pairs, list(active_pairs)), relaxed, -np.inf)
         lbg = np.concatenate([np.zeros(self._equalities), np.full(n * N, -self.max_chord), np.tile(relaxed, N)])
         ubg = np.concatenate([np.zeros(self._equalities), np.full(n * N, self.max_chord), np.full(self._clearances, np.inf)])
         sol = self.solver(x0=x0, p=np.concatenate([start, target]), lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)

@@ -17,12 +17,18 @@ optimiser's path, reactionless only at its collocation points, is not
 exactly one a primitive sequence can follow), the optimiser runs again with
 twice the intervals, up to ``planner.optimal_refinements`` times.
 
-With ``planner.optimal_clearance`` the optimiser keeps a sphere cover of the
-arm off the bus's boxes and off itself (:mod:`hdc_pin.optimal.clearance`, the
-checker's pairs) by the collision margin plus :data:`CLEARANCE_SAFETY`; by
-default it does not (IPOPT does not yet converge in reasonable time with
-them). Either way the realised path is checked on the real geometry, and
-refused with the pair if it comes too close.
+With ``planner.optimal_clearance`` (the default) the optimiser carries the
+clearance rows of a sphere cover of the arm against the bus's boxes and
+itself (:mod:`hdc_pin.optimal.clearance`, the checker's pairs, by the
+collision margin plus :data:`CLEARANCE_SAFETY`), but holds only the rows of
+the pairs that need them: the first solve holds none; the optimised path is
+checked on the real geometry (:data:`CLEARANCE_SAMPLES` per interval); the
+pairs it brings too close are activated and the optimiser runs again from
+its last path, up to :data:`CLEARANCE_ROUNDS` times. Holding every pair at
+once made IPOPT stop at its iteration limit (measured on the UR5, +x 12 cm:
+500 iterations, 44 s); one or two pairs converge. Either way the realised
+path is checked on the real geometry, and refused with the pair if it comes
+too close.
 """
 
 from __future__ import annotations
@@ -39,13 +45,15 @@ from .context import SearchContext, point_key
 from .track import polish_sequence, track_path
 
 #: Cubic samples per optimiser interval given to the tracking as knots.
-KNOTS_PER_INTERVAL = 1
+KNOTS_PER_INTERVAL = 2
 #: The tracking gives up past this many times the optimised path's arc (plus 1 rad).
 MAX_ARC_RATIO = 3.0
 #: Clearance the optimiser keeps beyond the collision margin [m]: the realised path strays from it.
 CLEARANCE_SAFETY = 0.01
 #: Steps of the polish that shorten the arc at the goal (each costs a Jacobian).
 ARC_ITERATIONS = 3
+#: Re-solves with more collision pairs held, and the checked samples per optimiser interval.
+CLEARANCE_ROUNDS, CLEARANCE_SAMPLES = 3, 8
 
 
 @dataclass
@@ -113,6 +121,33 @@ def optimizer_for(problem: Problem, options: PlannerOptions, intervals: int):
     return _OPTIMIZERS[key]
 
 
+def colliding_pairs(problem: Problem, joints: np.ndarray) -> set[int]:
+    """The checked pairs (indices) closer than the collision margin at any of ``joints`` (K, n)."""
+    checker, margin = problem.collision_checker, problem.task.collision.collision_margin
+    found: set[int] = set()
+    for phi in joints:
+        found.update(checker.colliding_pairs(problem.arm.configuration(phi), margin))
+    return found
+
+
+def solve_clear(problem: Problem, optimizer) -> tuple[object, set[int]]:
+    """The optimiser's path to the goal, re-solved with the clearance of the pairs it brings too close
+    held (module docstring); returns the last path and the pairs still too close along it."""
+    path = optimizer.solve(problem.start, problem.goal, active_pairs=())
+    if not optimizer.has_clearance:
+        return path, set()
+    active: set[int] = set()
+    for _ in range(CLEARANCE_ROUNDS):
+        if not path.success:
+            break
+        close = colliding_pairs(problem, path.dense(CLEARANCE_SAMPLES))
+        if not close or close <= active:
+            return path, close
+        active |= close
+        path = optimizer.solve(problem.start, problem.goal, guess=path, active_pairs=active)
+    return path, colliding_pairs(problem, path.dense(CLEARANCE_SAMPLES)) if path.success else set()
+
+
 def plan_optimal(ctx: SearchContext, deadline: float | None = None) -> OptimalOutcome:
     """Optimise, realise and polish a path to the goal (see the module docstring)."""
     problem, options = ctx.problem, ctx.options
@@ -126,7 +161,7 @@ def plan_optimal(ctx: SearchContext, deadline: float | None = None) -> OptimalOu
         outcome.intervals = intervals
         t0 = time.perf_counter()
         optimizer = optimizer_for(problem, options, intervals)
-        path = optimizer.solve(problem.start, problem.goal)
+        path, still_close = solve_clear(problem, optimizer)
         t1 = time.perf_counter()
         stages["optimiser"] = stages.get("optimiser", 0.0) + (t1 - t0)
         if not path.success:
@@ -159,6 +194,8 @@ def plan_optimal(ctx: SearchContext, deadline: float | None = None) -> OptimalOu
         if e.first_collision is not None:
             pair = e.first_collision[1].pair
             outcome.reason = f"the optimised path comes closer than the collision margin between {pair[0]} and {pair[1]}"
+            if still_close:
+                outcome.reason += f" ({len(still_close)} pairs still too close after {CLEARANCE_ROUNDS} clearance re-solves)"
         elif e.singular is not None:
             outcome.reason = f"the realised path meets a singular configuration of primitive {abs(e.singular)}"
         elif e.margin < options.limit_margin:

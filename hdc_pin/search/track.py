@@ -145,6 +145,18 @@ def _step(
     return steps, phi, float(np.linalg.norm(phi - predicted)), None
 
 
+def in_span(problem: Problem, phi: np.ndarray, codes: Sequence[int], offset: np.ndarray) -> np.ndarray:
+    """The least-squares part of ``offset`` (n,) [rad] that the primitives' fields at ``phi`` span
+    (the reactionless directions there); zero if ``offset`` is."""
+    if not np.any(offset):
+        return offset
+    _, fields = primitive_fields(problem, phi, codes)
+    if not len(fields):
+        return np.zeros_like(offset)
+    t, *_ = np.linalg.lstsq(fields.T, offset, rcond=1e-9)
+    return fields.T @ t
+
+
 def track_path(
     problem: Problem, knots: np.ndarray, codes: Sequence[int] | None = None, tube: float = TUBE, max_arc: float = math.inf
 ) -> Tracked:
@@ -173,6 +185,7 @@ def track_path(
     """
     codes = [c for c in (codes if codes is not None else problem.allowed_primitives) if c != 0]
     phi = np.array(problem.start, dtype=float)
+    anchor = phi.copy()  # the path's point the tracking stands for
     sequence: list[Segment] = []
     deviation = spent = 0.0
     singular = None
@@ -181,11 +194,13 @@ def track_path(
     depth = [0] * len(pending)
     while pending:
         target, level = pending.pop(), depth.pop()
-        steps, reached, error, hit = _step(problem, phi, target, codes)
+        wanted = phi + (target - anchor) + in_span(problem, phi, codes, anchor - phi)
+        steps, reached, error, hit = _step(problem, phi, wanted, codes)
         if error > tube and level < MAX_HALVINGS:
-            pending += [target, phi + 0.5 * (target - phi)]
+            pending += [target, anchor + 0.5 * (target - anchor)]
             depth += [level + 1, level + 1]
             continue
+        anchor = target
         if hit is not None:
             singular = hit
             continue  # skip a step that meets a singular configuration
