@@ -45,6 +45,69 @@ def write_atomically(path: str | os.PathLike[str], data: str | bytes) -> None:
         raise
 
 
+def _temporary_copy(path: Path, data: str | bytes) -> str:
+    """``data`` written and synced to a new temporary file beside ``path``; returns its name (removed on failure)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
+        with os.fdopen(fd, "wb") as f:
+            f.write(data.encode("utf-8") if isinstance(data, str) else data)
+            f.flush()
+            os.fsync(f.fileno())
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+    return tmp
+
+
+def write_outputs_together(outputs: dict[Path, str | bytes], what: str) -> None:
+    """Write several files as one: all of them, or none (each one left as it was).
+
+    Every file is first written in full to a temporary file beside it (where
+    a full disk or a write error shows); only when all are written are they
+    renamed into place. A rename that fails puts the files already replaced
+    back (their previous contents are kept as hard links until then).
+
+    Raises:
+        OutputError: The first file that cannot be written; no target is changed.
+    """
+    temporaries: dict[Path, str] = {}
+    backups: dict[Path, str | None] = {}
+    current = None
+    try:
+        for path, data in outputs.items():
+            current = path
+            temporaries[path] = _temporary_copy(Path(path), data)
+        for path, tmp in temporaries.items():
+            current = path
+            backup = None
+            if os.path.isfile(path):  # keep the old contents until every file is in place
+                backup = tmp + ".previous"
+                os.link(path, backup)
+            backups[path] = backup
+            os.replace(tmp, path)
+    except OSError as e:
+        for path, backup in backups.items():  # undo the renames already done
+            with contextlib.suppress(OSError):
+                if backup is None:
+                    os.unlink(path)
+                else:
+                    os.replace(backup, path)
+        for tmp in temporaries.values():
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
+        raise OutputError(current, f"cannot write {what} ({e.strerror or e}); none of its files was written") from e
+    finally:
+        for backup in backups.values():
+            if backup is not None:
+                with contextlib.suppress(OSError):
+                    os.unlink(backup)
+
+
 def write_output(path: str | os.PathLike[str], data: str | bytes, what: str) -> None:
     """:func:`write_atomically`, with a failure reported as the output ``what`` that cannot be written.
 

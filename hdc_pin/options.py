@@ -30,6 +30,16 @@ RATE_MODES = ("unit", "paper")
 TIME_SCALINGS = ("constant", "smooth", "limits")
 DIRECTIONS = ("both", "positive")
 PLANNER_MODES = ("auto", "slots", "long", "optimal")
+#: Upper bound of the angle options of the long mode and of ``planner.limit_margin`` [rad]
+#: (a step or a zone wider than half a turn means nothing, and 1e300 overflows the steering).
+MAX_ANGLE_OPTION = math.pi
+#: Upper bound of ``planner.long_clearance_zone`` [m].
+MAX_CLEARANCE_ZONE = 10.0
+#: Upper bound of the steering merit's weights (``planner.long_limit_weight``, ``long_clearance_weight``).
+MAX_WEIGHT_OPTION = 1e6
+#: Largest number of dense samples of one trajectory: a plan file's size, the memory of a
+#: rollout or a retiming (``simulate``, ``plan`` and ``retime`` refuse more).
+MAX_TRAJECTORY_SAMPLES = 200_000
 #: Rollouts the search may use (:mod:`hdc_pin.rollout.fidelity`).
 SEARCH_ROLLOUTS = ("fast", "fine")
 
@@ -336,7 +346,7 @@ class PlannerOptions(_Options):
     stall_evaluations: int = option(1500, "planner.stall_evaluations", integer(minimum=1))
     long_from_slots: bool = option(True, "planner.long_from_slots", boolean)
     target_fraction: float = option(0.5, "planner.target_fraction", number(positive=True, at_most=1.0))
-    limit_margin: float = option(0.005, "planner.limit_margin", number(nonnegative=True))
+    limit_margin: float = option(0.005, "planner.limit_margin", number(nonnegative=True, at_most=MAX_ANGLE_OPTION))
     greedy: bool = option(True, "planner.greedy", boolean)
     polish: bool = option(True, "planner.polish", boolean)
     polish_iterations: int = option(20, "planner.polish_iterations", integer(minimum=1))
@@ -345,16 +355,16 @@ class PlannerOptions(_Options):
     extended_poll_limit: int | None = option(8, "planner.extended_poll_limit", optional(integer(minimum=1)))
     restart_share: float = option(0.5, "planner.restart_share", number(nonnegative=True, at_most=1.0))
     finish_trust: float = option(1.0, "planner.finish_trust", number(positive=True))
-    long_first_order_step: float = option(0.4, "planner.long_first_order_step", number(positive=True))
-    long_commutator_step: float = option(0.5, "planner.long_commutator_step", number(positive=True))
+    long_first_order_step: float = option(0.4, "planner.long_first_order_step", number(positive=True, at_most=MAX_ANGLE_OPTION))
+    long_commutator_step: float = option(0.5, "planner.long_commutator_step", number(positive=True, at_most=MAX_ANGLE_OPTION))
     long_candidates: int = option(10, "planner.long_candidates", integer(minimum=1))
     long_polish_candidates: int = option(3, "planner.long_polish_candidates", integer(minimum=1))
     long_window: int = option(8, "planner.long_window", integer(minimum=1, maximum=64))
     long_window_iterations: int = option(6, "planner.long_window_iterations", integer(minimum=0))
-    long_limit_zone: float = option(0.3, "planner.long_limit_zone", number(nonnegative=True))
-    long_limit_weight: float = option(0.02, "planner.long_limit_weight", number(nonnegative=True))
-    long_clearance_zone: float = option(0.02, "planner.long_clearance_zone", number(nonnegative=True))
-    long_clearance_weight: float = option(10.0, "planner.long_clearance_weight", number(nonnegative=True))
+    long_limit_zone: float = option(0.3, "planner.long_limit_zone", number(nonnegative=True, at_most=MAX_ANGLE_OPTION))
+    long_limit_weight: float = option(0.02, "planner.long_limit_weight", number(nonnegative=True, at_most=MAX_WEIGHT_OPTION))
+    long_clearance_zone: float = option(0.02, "planner.long_clearance_zone", number(nonnegative=True, at_most=MAX_CLEARANCE_ZONE))
+    long_clearance_weight: float = option(10.0, "planner.long_clearance_weight", number(nonnegative=True, at_most=MAX_WEIGHT_OPTION))
     long_waypoints: int = option(4, "planner.long_waypoints", integer(minimum=0))
     compress: bool = option(True, "planner.compress", boolean)
     search_rollout: str = option("fast", "planner.search_rollout", choice(*SEARCH_ROLLOUTS))

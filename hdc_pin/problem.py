@@ -29,6 +29,7 @@ from .collision import Clearance, CollisionChecker, read_disabled_pairs
 from .exceptions import ScenarioError
 from .model import FloatingArm
 from .momentum import check_free_axes_stay_still
+from .options import MAX_TRAJECTORY_SAMPLES
 from .primitives import Primitive, rate_bound
 from .robot import load_robot
 from .rollout import RolloutBackend, Segment, Trajectory, make_rollout
@@ -41,9 +42,6 @@ from .timing.limits import acceleration_limits, require_velocity_limits
 #: Largest joint motion one segment may make [rad]: ``planner.max_duration`` times the
 #: rollout's joint speed. It bounds the nodes of one curve scan (``arc / planner.step``).
 MAX_SEGMENT_ARC = 100.0
-#: Largest number of dense samples of one trajectory (a plan file's size, the memory
-#: of a rollout): a sequence or a search space that could exceed it is refused.
-MAX_TRAJECTORY_SAMPLES = 200_000
 
 
 @dataclass(frozen=True, eq=False)
@@ -220,6 +218,13 @@ class Problem:
         self._check_cost(speed)
         self.urdf_path = arm.urdf_path
         self.rate_limits = self._rate_limits(task, arm)
+        #: The scenario's ``[robot] max_acceleration`` per planned joint [rad/s^2] (None if it gives
+        #: none): recorded in every plan file as ``robot.max_acceleration``, for ``hdc-pin retime``.
+        self.declared_acceleration_limits = (
+            None
+            if task.robot.max_acceleration is None
+            else acceleration_limits(task.robot.max_acceleration, arm.joint_names, "robot.max_acceleration")
+        )
         self.initial_primitives, self.initial_durations = self._initial_guess()
 
     @staticmethod

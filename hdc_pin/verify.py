@@ -41,12 +41,16 @@ import numpy as np
 import pinocchio as pin
 
 from .collision import CollisionChecker
+from .exceptions import HdcPinError
 from .model import FloatingArm
 from .momentum import solve_base_twist
+from .options import MAX_TRAJECTORY_SAMPLES
 from .planfile.format import Plan
-from .planfile.read import arm_of_plan, recorded_acceleration_limits
+from .planfile.read import arm_of_plan, plan_segment_taus, recorded_acceleration_limits, rollout_options_of_plan
 from .primitives import enumerate_primitives
+from .rollout import make_rollout
 from .timing.limits import RATE_LIMIT_TOLERANCE, limit_ratio, sample_accelerations, urdf_velocity_limits, within
+from .timing.retime import samples_bound
 
 _GAUSS = (0.5 - math.sqrt(3) / 6, 0.5 + math.sqrt(3) / 6)
 _MAGNUS = math.sqrt(3) / 12
@@ -293,8 +297,20 @@ def record_mismatches(plan: Plan, arm: FloatingArm, report: dict) -> list[str]:
     Returns:
         One line per mismatch (empty if the records agree).
     """
-    out: list[str] = []
+    out = segment_mismatches(plan, arm)
     tol = RECORD_TOLERANCE_FRACTION * plan.tolerance
+    out += _record_figure_mismatches(plan, report, tol)
+    return out
+
+
+def segment_mismatches(plan: Plan, arm: FloatingArm) -> list[str]:
+    """The segment records against the model and the samples, without a replay (see :func:`record_mismatches`).
+
+    ``hdc-pin retime`` refuses a plan with any of them: it rolls the segments
+    out again, so records that disagree with the samples would silently give
+    another motion.
+    """
+    out: list[str] = []
     primitives = enumerate_primitives(arm)
     z = len(primitives)
     rows = plan.data.get("segments", [])
@@ -330,7 +346,65 @@ def record_mismatches(plan: Plan, arm: FloatingArm, report: dict) -> list[str]:
             out.append(f"segments[{k}] is {what}, but joint {moved[0]!r} moves in its samples")
     if not plan.segments and moves.any():
         out.append("the plan has no segments, but its joints move")
+    return out + tau_mismatches(plan, arm)
 
+
+TAU_TOLERANCE = 1e-7
+"""[rad] A segment's ``tau`` rolled out from its first sample ends within this of its last sample."""
+
+
+def tau_mismatches(plan: Plan, arm: FloatingArm) -> list[str]:
+    """Each moving segment's ``tau`` (its path-parameter span) against its samples.
+
+    The samples of a segment lie on its primitive's curve from the segment's
+    first sample, and the curve's point at ``tau`` is the segment's last
+    sample: the planner and ``hdc-pin retime`` write them so (the same rollout,
+    with the plan's ``rollout`` options). A ``tau`` that was changed makes the
+    rollout end elsewhere, by more than :data:`TAU_TOLERANCE`; a stay's ``tau``
+    is its duration. Needs ``trajectory.segment`` (older plans are not checked).
+
+    Returns:
+        One line per segment whose ``tau`` disagrees (empty if all agree).
+    """
+    if "segment" not in plan.data["trajectory"] or not plan.segments:
+        return []
+    try:
+        taus = plan_segment_taus(plan)
+        rollout = make_rollout(arm, plan.start, rollout_options_of_plan(plan))
+    except HdcPinError as e:
+        return [getattr(e, "reason", str(e))]
+    z = len(enumerate_primitives(arm))
+    owner = plan.segment_index[:-1]
+    out = []
+    for k, (seg, tau) in enumerate(zip(plan.segments, taus)):
+        if seg.primitive == 0:
+            if not abs(tau.duration - seg.duration) <= 1e-9 * max(1.0, seg.duration):
+                out.append(f"segments[{k}].tau is {tau.duration!r}; a stay's tau is its duration ({seg.duration!r} s)")
+            continue
+        intervals = np.flatnonzero(owner == k)
+        if abs(seg.primitive) > z or intervals.size == 0:
+            continue  # reported by segment_mismatches (a primitive or a span that is not there)
+        first, last = plan.joints_path[intervals[0]], plan.joints_path[intervals[-1] + 1]
+        if samples_bound(rollout, [tau]) > MAX_TRAJECTORY_SAMPLES:  # bounded work: no rollout that long
+            out.append(f"segments[{k}].tau is {tau.duration!r}: longer than any plan's segment (over {MAX_TRAJECTORY_SAMPLES} samples)")
+            continue
+        try:
+            end = rollout.curve_samples(first, seg.primitive, np.array([0.0, tau.duration]))[0][-1]
+            miss = float(np.max(np.abs(end - last)))
+        except Exception as e:  # a singular primitive, a diverging rollout: the record cannot be right
+            out.append(f"segments[{k}].tau is {tau.duration!r}: its primitive cannot be rolled out that far ({type(e).__name__})")
+            continue
+        if not miss <= TAU_TOLERANCE:
+            out.append(
+                f"segments[{k}].tau is {tau.duration!r}: primitive {seg.primitive} rolled out for it from the segment's first "
+                f"sample ends {miss:.3g} rad from its last sample"
+            )
+    return out
+
+
+def _record_figure_mismatches(plan: Plan, report: dict, tol: float) -> list[str]:
+    """The recorded positions and result figures against the replay ``report`` (see :func:`record_mismatches`)."""
+    out: list[str] = []
     for key, label in (("end_effector_error_along_path_max", "trajectory.end_effector"), ("base_position_error_max", "trajectory.base_position")):
         d = report[key]
         if not d <= tol:
@@ -380,6 +454,8 @@ def rate_limit_report(plan: Plan, arm: FloatingArm) -> dict:
     Returns:
         ``joint_velocity_max`` and ``joint_acceleration_max`` (n,) [rad/s, rad/s^2],
         ``joint_velocity_limits`` (n,) (None where the URDF gives none),
+        ``joint_velocity_limit_ratio_from_positions`` (the same ratio of the positions'
+        mean velocity over each sample interval, so the velocity column cannot hide it),
         ``joint_acceleration_limits`` (n,) or None, the largest ratios
         ``joint_velocity_limit_ratio`` / ``joint_acceleration_limit_ratio``
         (None without limits), ``joint_velocity_jumps`` (zero-time velocity
@@ -394,13 +470,20 @@ def rate_limit_report(plan: Plan, arm: FloatingArm) -> dict:
     differences, jumps = sample_accelerations(plan.time, plan.joint_velocities)
     accelerations = differences if plan.joint_accelerations is None else np.vstack([differences, plan.joint_accelerations])
     a_max = np.abs(accelerations).max(axis=0) if accelerations.size else np.zeros(len(plan.joints))
+    # the positions' own mean velocity over each interval of positive length: by the mean value
+    # theorem the joint moves that fast at some instant, whatever the velocity column says
+    dt = np.diff(plan.time)
+    positive = dt > 0
+    mean_velocities = np.diff(plan.joints_path, axis=0)[positive] / dt[positive, None]
     v_ratio = limit_ratio(plan.joint_velocities, v_lim)
+    v_mean_ratio = limit_ratio(mean_velocities, v_lim)
     a_ratio = None if a_lim is None else limit_ratio(a_max, a_lim)
-    held = within(v_ratio) and (a_lim is None or (within(a_ratio) and jumps == 0))
+    held = within(v_ratio) and within(v_mean_ratio) and (a_lim is None or (within(a_ratio) and jumps == 0))
     return {
         "joint_velocity_max": np.abs(plan.joint_velocities).max(axis=0).tolist(),
         "joint_velocity_limits": [None if not math.isfinite(v) else float(v) for v in v_lim],
         "joint_velocity_limit_ratio": v_ratio,
+        "joint_velocity_limit_ratio_from_positions": v_mean_ratio,
         "joint_acceleration_max": a_max.tolist(),
         "joint_acceleration_limits": None if a_lim is None else a_lim.tolist(),
         "joint_acceleration_limit_ratio": a_ratio,

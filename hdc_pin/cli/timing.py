@@ -47,6 +47,9 @@ def run_retime(args: argparse.Namespace) -> int:
         f"{figure(report['joint_acceleration_limit_ratio'])} of their limits, attitude deviation (replay) "
         f"{figure(report['attitude_deviation_max'])} rad"
     )
+    limits = doc["robot"]["acceleration_limits"]
+    shown = f"{limits[0]:g}" if len(set(limits)) == 1 else ", ".join(f"{a:g}" for a in limits)
+    print(f"acceleration limits {shown} rad/s^2, from {timing['acceleration_limits_source']}")
     return 0
 
 

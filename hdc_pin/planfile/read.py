@@ -112,6 +112,22 @@ def recorded_acceleration_limits(plan: Plan) -> np.ndarray | None:
     return np.array(raw, dtype=float)
 
 
+def declared_acceleration_limits(plan: Plan) -> np.ndarray | None:
+    """A plan's ``robot.max_acceleration`` (n,) [rad/s^2]: its scenario's limits, recorded
+    whether or not the samples are timed under them; None when the plan has none.
+
+    Raises:
+        PlanFileError: Not a list of one finite number > 0 per planned joint.
+    """
+    raw = plan.data["robot"].get("max_acceleration")
+    if raw is None:
+        return None
+    n = len(plan.joints)
+    if not (isinstance(raw, list) and len(raw) == n and all(_is_positive_number(v) for v in raw)):
+        raise PlanFileError(plan.path, f"robot.max_acceleration must hold {n} finite numbers > 0 [rad/s^2]")
+    return np.array(raw, dtype=float)
+
+
 def _is_positive_number(value: Any) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value) and value > 0
 

@@ -35,11 +35,13 @@ def plan_document(
     ``planner.time_scaling = "limits"`` the samples are timed under the
     problem's joint rate limits (:func:`hdc_pin.timing.retime.retime_segments`):
     the segments' ``duration`` is then their time [s], ``tau`` their path-parameter span.
+    A scenario that gives ``[robot] max_acceleration`` has it recorded as
+    ``robot.max_acceleration`` (one value per planned joint [rad/s^2]), timed or not.
     """
     segments = problem.to_segments(primitives, durations)
     problem.check_sequence([s.primitive for s in segments], [s.duration for s in segments])
     rollout_options = problem.task.rollout
-    return arm_plan_document(
+    doc, trajectory = arm_plan_document(
         problem.arm,
         problem.rollout,
         segments,
@@ -51,6 +53,10 @@ def plan_document(
         rollout_record={**rollout_options.to_dict(), "backend": resolve_backend(rollout_options.backend)},
         rate_limits=problem.rate_limits,
     )
+    declared = getattr(problem, "declared_acceleration_limits", None)
+    if declared is not None:  # the scenario's limits travel with the plan, for a later retime
+        doc["robot"]["max_acceleration"] = [float(v) for v in declared]
+    return doc, trajectory
 
 
 def composed_urdf_path(out: str | Path) -> Path:

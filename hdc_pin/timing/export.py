@@ -2,7 +2,14 @@
 
 Only a plan timed under limits (``hdc-pin retime``, or
 ``planner.time_scaling = "limits"``) is exported: it is at rest at every
-switch, its times increase strictly and it records accelerations. Every
+switch, its times increase strictly, it records accelerations and the
+limits it was timed under (``robot.acceleration_limits``, and the URDF's
+velocity limits), and its samples hold them, checked as ``hdc-pin verify``
+does (:func:`hdc_pin.verify.rate_limit_report`): the velocity column, the
+positions' own mean velocity between samples, the acceleration column and
+the velocities' differences between samples all within the limits, and its
+segment records agree with its samples (:func:`hdc_pin.verify.segment_mismatches`).
+The columns a file carries cannot hide a motion its positions make. Every
 format holds the same samples:
 
 - time ``t`` [s] from the start of the motion;
@@ -16,11 +23,13 @@ format holds the same samples:
 Formats:
 
 ``csv``
-    ``#`` comment lines (format, joints, units, frames), then a header row and
-    one row per sample: ``time``, ``<joint>/position`` ..., ``<joint>/velocity``
-    ..., ``<joint>/acceleration`` ..., ``base/x, base/y, base/z, base/qx,
-    base/qy, base/qz, base/qw``. Numbers are written with 17 significant
-    digits, so they read back to the same doubles.
+    The first line is the header (units in the column names, so
+    ``pandas.read_csv`` and spreadsheets read it as it is), then one row per
+    sample: ``time_s``, ``<joint>_position_rad`` ..., ``<joint>_velocity_rad_s``
+    ..., ``<joint>_acceleration_rad_s2`` ..., ``base_x_m, base_y_m, base_z_m,
+    base_qx, base_qy, base_qz, base_qw``. No comment lines: the frames are
+    those of the JSON export (``frames``) and docs/formats.md. Numbers are
+    written with 17 significant digits, so they read back to the same doubles.
 ``ros2``
     ``FILE``: a ``trajectory_msgs/msg/JointTrajectory`` as YAML (``header``,
     ``joint_names``, ``points`` with ``positions``, ``velocities``,
@@ -31,7 +40,11 @@ Formats:
     ``rotation``, empty ``velocities``/``accelerations``). Times are rounded to
     the nanosecond (ROS 2's resolution). Floats always carry a ``.`` or an
     exponent with a mantissa dot, so YAML 1.1 readers (PyYAML, which ROS 2 tools
-    use) read them as floats.
+    use) read them as floats. Joint names are YAML single-quoted strings
+    (a ``'`` doubled); a name a ROS message cannot carry (empty, or holding a
+    control character, which YAML folds) is refused. Both files are written,
+    or neither (:func:`hdc_pin.files.write_outputs_together`); an existing
+    ``<stem>.base.yaml`` is replaced only if it is a base track hdc-pin wrote.
 ``json``
     ``{"format": "hdc-pin-trajectory", "version": 1, "units": {...},
     "frames": {...}, "joint_names", "time", "positions", "velocities",
@@ -49,10 +62,12 @@ from pathlib import Path
 
 import numpy as np
 
-from ..exceptions import PlanFileError, ScenarioError
-from ..files import check_output_file, write_output
+from ..exceptions import OutputError, PlanFileError, ScenarioError
+from ..files import check_output_file, write_outputs_together
 from ..planfile.format import Plan, load_plan
-from ..planfile.read import plan_file_inputs
+from ..planfile.read import arm_of_plan, plan_file_inputs, recorded_acceleration_limits
+from ..timing.limits import require_velocity_limits
+from ..verify import rate_limit_report, segment_mismatches
 
 FORMATS = ("csv", "ros2", "json")
 JSON_FORMAT = "hdc-pin-trajectory"
@@ -94,18 +109,38 @@ class Samples:
 
 
 def samples_of_plan(plan: Plan) -> Samples:
-    """The samples of a timed plan.
+    """The samples of a timed plan, checked against its limits (see the module docstring).
 
     Raises:
-        PlanFileError: The plan has no accelerations (not timed under limits) or
-            its times do not increase strictly.
+        PlanFileError: The plan has no accelerations or no ``robot.acceleration_limits``
+            (not timed under limits), its times do not increase strictly, its
+            samples break its limits, or its segment records disagree with them.
+        ModelError: A planned joint without a URDF velocity limit.
     """
+    untimed = "it is not timed under joint limits; run 'hdc-pin retime' on it first"
     if plan.joint_accelerations is None:
-        raise PlanFileError(
-            plan.path, "has no trajectory.joint_accelerations: it is not timed under joint limits; run 'hdc-pin retime' on it first"
-        )
+        raise PlanFileError(plan.path, f"has no trajectory.joint_accelerations: {untimed}")
+    if recorded_acceleration_limits(plan) is None:
+        raise PlanFileError(plan.path, f"has no robot.acceleration_limits: {untimed}")
     if plan.time.size > 1 and np.any(np.diff(plan.time) <= 0):
         raise PlanFileError(plan.path, "trajectory.time does not increase strictly: a timed trajectory cannot be exported")
+    arm = arm_of_plan(plan)
+    require_velocity_limits(arm, str(plan.urdf_path))
+    report = rate_limit_report(plan, arm)
+    if not report["rate_limits_held"]:
+        ratios = {
+            "velocity": report["joint_velocity_limit_ratio"],
+            "velocity from the positions": report["joint_velocity_limit_ratio_from_positions"],
+            "acceleration": report["joint_acceleration_limit_ratio"],
+        }
+        worst = ", ".join(f"{k} {v:.4g}" for k, v in ratios.items() if v is not None and v > 1)
+        jumps = f", {report['joint_velocity_jumps']} velocity jumps" if report["joint_velocity_jumps"] else ""
+        raise PlanFileError(
+            plan.path, f"its samples break its joint limits (largest ratio to the limit: {worst or 'none'}{jumps}); 'hdc-pin verify' fails it"
+        )
+    mismatches = segment_mismatches(plan, arm)
+    if mismatches:
+        raise PlanFileError(plan.path, f"its records disagree with its samples: {mismatches[0]}; 'hdc-pin verify' fails it")
     return Samples(
         joint_names=plan.joints,
         time=plan.time,
@@ -139,34 +174,52 @@ def export_plan(plan: Plan | str | Path, fmt: str, out: str | Path) -> list[Path
     if fmt == "ros2":
         base = base_track_path(out)
         check_output_file(base, inputs + [("the joint trajectory", Path(out))])
+        _check_base_track_free(base)
         inputs = inputs + [("the base track", base)]
+        check_joint_names(samples.joint_names, plan.path)
         outputs = {Path(out): ros2_joint_yaml(samples), base: ros2_base_yaml(samples)}
     else:
         outputs = {Path(out): to_csv(samples) if fmt == "csv" else to_json(samples)}
     check_output_file(out, inputs)
-    for path, text in outputs.items():
-        write_output(path, text, "the export")
+    write_outputs_together(outputs, "the export")
     return list(outputs)
+
+
+def _check_base_track_free(base: Path) -> None:
+    """An existing ``<stem>.base.yaml`` is replaced only if it is a base track written by hdc-pin.
+
+    Raises:
+        OutputError: It is another file (it would be lost).
+    """
+    if not base.exists():
+        return
+    try:
+        with open(base, "rb") as f:
+            head = f.read(len(BASE_TRACK_MARK) + 2)
+    except OSError as e:
+        raise OutputError(base, f"cannot read the existing base track ({e.strerror or e})") from None
+    if not head.startswith(BASE_TRACK_MARK):
+        raise OutputError(
+            base, "exists and is not a base track written by hdc-pin: the ros2 export would replace it; move it or choose another --out"
+        )
 
 
 # -- CSV --------------------------------------------------------------------------------
 
 
+#: Suffixes of the joint columns of the CSV export (quantity and unit).
+CSV_JOINT_COLUMNS = (("position", "_position_rad"), ("velocity", "_velocity_rad_s"), ("acceleration", "_acceleration_rad_s2"))
+#: The base pose columns of the CSV export.
+CSV_BASE_COLUMNS = ("base_x_m", "base_y_m", "base_z_m", "base_qx", "base_qy", "base_qz", "base_qw")
+
+
 def _csv_columns(names: tuple[str, ...]) -> list[str]:
-    return (
-        ["time"]
-        + [f"{j}/{what}" for what in ("position", "velocity", "acceleration") for j in names]
-        + [f"base/{c}" for c in ("x", "y", "z", "qx", "qy", "qz", "qw")]
-    )
+    return ["time_s"] + [f"{j}{suffix}" for _, suffix in CSV_JOINT_COLUMNS for j in names] + list(CSV_BASE_COLUMNS)
 
 
 def to_csv(samples: Samples) -> str:
-    """The CSV text of the samples (see the module docstring)."""
+    """The CSV text of the samples: the header first, then one row per sample (see the module docstring)."""
     buffer = io.StringIO()
-    units = ", ".join(f"{k} [{v}]" for k, v in UNITS.items())
-    buffer.write(f"# {JSON_FORMAT} version 1 (CSV): joints {', '.join(samples.joint_names)}\n")
-    buffer.write(f"# units: {units}\n")
-    buffer.write(f"# world frame: {FRAMES['world']}; base/*: {FRAMES['base_pose']}\n")
     writer = csv.writer(buffer, lineterminator="\n")
     writer.writerow(_csv_columns(samples.joint_names))
     table = np.column_stack(
@@ -179,11 +232,12 @@ def to_csv(samples: Samples) -> str:
 
 def read_csv(path: str | Path) -> Samples:
     """Read a CSV export back (the inverse of :func:`to_csv`)."""
-    lines = [line for line in Path(path).read_text(encoding="utf-8").splitlines() if not line.startswith("#")]
+    lines = [line for line in Path(path).read_text(encoding="utf-8").splitlines() if not line.startswith("#")]  # older exports
     rows = list(csv.reader(lines))
     header, values = rows[0], np.array(rows[1:], dtype=float)
     n = (len(header) - 8) // 3
-    names = tuple(h.rsplit("/", 1)[0] for h in header[1 : 1 + n])
+    suffix = CSV_JOINT_COLUMNS[0][1]
+    names = tuple(h.removesuffix(suffix) if h.endswith(suffix) else h.rsplit("/", 1)[0] for h in header[1 : 1 + n])
     return Samples(
         joint_names=names,
         time=values[:, 0],
@@ -239,6 +293,23 @@ def yaml_float(x: float) -> str:
     return mantissa + (e + exponent if e else "")
 
 
+def yaml_string(text: str) -> str:
+    """A YAML single-quoted scalar of ``text`` (a ``'`` is written twice), read back as ``text``."""
+    return "'" + text.replace("'", "''") + "'"
+
+
+def check_joint_names(names, source: str | Path = "robot.joints") -> None:
+    """Refuse joint names a ``JointTrajectory`` in YAML cannot carry as they are.
+
+    Raises:
+        PlanFileError: An empty name, or one holding a control character (a line break
+            or a tab is folded by YAML, so another name would be read back).
+    """
+    for name in names:
+        if not name or any(ord(c) < 32 or 127 <= ord(c) < 160 for c in name) or "\u2028" in name or "\u2029" in name:
+            raise PlanFileError(source, f"robot.joints: joint name {name!r} cannot be written to a ROS 2 JointTrajectory (empty or a control character)")
+
+
 def _yaml_list(values) -> str:
     return "[" + ", ".join(yaml_float(v) for v in values) + "]"
 
@@ -264,7 +335,7 @@ def _comment(what: str) -> list[str]:
 def ros2_joint_yaml(samples: Samples) -> str:
     """The ``trajectory_msgs/msg/JointTrajectory`` YAML of the samples."""
     lines = _comment("trajectory_msgs/msg/JointTrajectory") + _header("")
-    lines.append("joint_names: [" + ", ".join(f"'{j}'" for j in samples.joint_names) + "]")
+    lines.append("joint_names: [" + ", ".join(yaml_string(j) for j in samples.joint_names) + "]")
     lines.append("points:")
     for k, t in enumerate(samples.time):
         sec, nsec = time_from_start(float(t))
@@ -276,6 +347,10 @@ def ros2_joint_yaml(samples: Samples) -> str:
             f"  time_from_start: {{sec: {sec}, nanosec: {nsec}}}",
         ]
     return "\n".join(lines) + "\n"
+
+
+#: The first bytes of every base track hdc-pin writes (how an earlier one is recognised).
+BASE_TRACK_MARK = b"# trajectory_msgs/msg/MultiDOFJointTrajectory (predicted satellite base pose) exported by hdc-pin"
 
 
 def ros2_base_yaml(samples: Samples) -> str:

@@ -63,6 +63,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..exceptions import RetimeError
+from ..options import MAX_TRAJECTORY_SAMPLES
+from ..primitives import rate_bound
 from ..rollout import RolloutBackend, Segment, Trajectory
 from ..rollout.base import trajectory_from_samples
 from .limits import limit_ratio
@@ -150,6 +152,26 @@ def grid_intervals(rate_bound: float, length: float, spacing: float) -> int:
     return max(MIN_GRID_INTERVALS, math.ceil(length * rate_bound / spacing - 1e-9))
 
 
+def samples_bound(rollout: RolloutBackend, segments: Sequence[Segment], spacing: float | None = None) -> int:
+    """An upper bound of the samples a retiming of ``segments`` starts with (before any grid refinement).
+
+    Each moving segment gets a grid of at least ``tau * max(1, |f|_max) / spacing``
+    intervals (:func:`segment_law`), ``|f|_max`` the rollout's rate bound.
+    """
+    spacing = rollout.options.sample_spacing if spacing is None else spacing
+    rate = max(1.0, rate_bound(rollout.options.rate_mode, rollout.options.xi))
+    total = 2
+    for seg in segments:
+        if seg.primitive == 0 or seg.duration == 0.0:
+            total += 1
+            continue
+        intervals = seg.duration * rate / spacing
+        if not intervals <= MAX_TRAJECTORY_SAMPLES:  # inf or huge: no need to count further
+            return MAX_TRAJECTORY_SAMPLES + 1
+        total += max(MIN_GRID_INTERVALS, math.ceil(intervals)) + 1
+    return total
+
+
 class CurvePath:
     """A toppra geometric path (``__call__(s, order)``, ``dof``, ``path_interval``) over the actuated joints.
 
@@ -186,6 +208,12 @@ class CurvePath:
         return out[0] if ss.ndim == 0 else out
 
 
+def _limits_text(values: np.ndarray) -> str:
+    """Limits in words: one value, or the list."""
+    values = np.asarray(values, dtype=float) / (1.0 - SOLVER_MARGIN)  # the limits as given
+    return f"{values[0]:.6g}" if np.all(values == values[0]) else "[" + ", ".join(f"{x:.6g}" for x in values) + "]"
+
+
 def _solve_law(rollout: RolloutBackend, phi0: np.ndarray, segment: Segment, tau: np.ndarray, v: np.ndarray, a: np.ndarray, index: int) -> SegmentLaw:
     """The TOPP-RA law on the grid ``tau`` (``v``, ``a``: the limits of the actuated joints)."""
     import logging
@@ -208,7 +236,11 @@ def _solve_law(rollout: RolloutBackend, phi0: np.ndarray, segment: Segment, tau:
     solver = toppra.algorithm.TOPPRA(constraints, path, gridpoints=tau, solver_wrapper="seidel")
     sddot, sdot, _ = solver.compute_parameterization(0.0, 0.0)
     if sdot is None or sddot is None or not (np.all(np.isfinite(sdot)) and np.all(np.isfinite(sddot))):
-        raise RetimeError(index, f"{LIBRARY} found no rest-to-rest time law ({solver.problem_data.return_code})")
+        raise RetimeError(
+            index,
+            f"{LIBRARY} found no rest-to-rest time law ({solver.problem_data.return_code}) under the acceleration limits "
+            f"{_limits_text(a)} rad/s^2 and velocity limits {_limits_text(v)} rad/s of its joints (too small a limit?)",
+        )
     sdot = np.maximum(np.asarray(sdot, dtype=float), 0.0)  # toppra's path speeds at the grid points
     sdot[0] = sdot[-1] = 0.0
     # u of each interval from x = sdot^2 linear in s: consistent with dt below
@@ -304,6 +336,10 @@ def retime_segments(
         start: Joints to start from (default: the rollout's start).
         sample_spacing: Largest joint motion between samples [rad] (default ``options.sample_spacing``).
 
+    Raises:
+        RetimeError: More than :data:`~hdc_pin.options.MAX_TRAJECTORY_SAMPLES` samples
+            (:func:`samples_bound`), or no time law for a segment.
+
     Returns:
         The timed trajectory; ``stats`` holds ``library``, ``unit_duration`` (sum of
         the spans) and ``duration`` [s], ``samples``, ``velocity_limit_ratio`` and
@@ -312,6 +348,10 @@ def retime_segments(
         at the interval midpoints, and ``solve_time`` [s].
     """
     spacing = rollout.options.sample_spacing if sample_spacing is None else sample_spacing
+    if samples_bound(rollout, segments, spacing) > MAX_TRAJECTORY_SAMPLES:
+        raise RetimeError(
+            0, f"the segments would make more than {MAX_TRAJECTORY_SAMPLES} trajectory samples at a sample spacing of {spacing:g} rad"
+        )
     v_lim = np.asarray(velocity_limits, dtype=float)
     a_lim = np.asarray(acceleration_limits, dtype=float)
     n = rollout.arm.n
