@@ -146,7 +146,7 @@ def _resolve_mesh(filename: str, urdf_dir: Path, package_roots: Sequence[Path]) 
 
 
 def _is_text(urdf: str | os.PathLike) -> bool:
-    return isinstance(urdf, str) and urdf.lstrip().startswith("<")
+    return isinstance(urdf, str) and urdf.lstrip("\ufeff \t\r\n").startswith("<")  # a UTF-8 BOM may lead
 
 
 def _read_xml(urdf: str | os.PathLike, source: str, what: str, label: str = "") -> ET.Element:
@@ -418,7 +418,7 @@ def _robot_of(urdf, source: str) -> yourdfpy.Robot:
         urdf = urdf.decode("utf-8", errors="replace")
     if not _is_text(urdf):
         try:
-            urdf = Path(urdf).read_text(encoding="utf-8")
+            urdf = Path(urdf).read_text(encoding="utf-8-sig")
         except (OSError, UnicodeDecodeError) as e:
             raise ModelError(source, f"cannot read the URDF ({e})") from e
     _read_xml(urdf, source, "malformed URDF", "XML: ")

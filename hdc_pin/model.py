@@ -193,7 +193,7 @@ def read_urdf_file(urdf_path: Path) -> str:
     if not urdf_path.is_file():
         raise ModelError(str(urdf_path), "URDF file not found")
     try:
-        return urdf_path.read_text(encoding="utf-8")
+        return urdf_path.read_text(encoding="utf-8-sig")  # a BOM is not part of the XML
     except (OSError, UnicodeDecodeError) as e:
         raise ModelError(str(urdf_path), f"cannot read the URDF ({e})") from None
 

@@ -141,7 +141,7 @@ def robot_urdf_text(spec: RobotSpec) -> tuple[str, Path | None, str]:
         if arm_file is None:
             return spec.urdf_text, None, source
         try:
-            return arm_file.read_text(encoding="utf-8"), arm_file, source
+            return arm_file.read_text(encoding="utf-8-sig"), arm_file, source
         except (OSError, UnicodeDecodeError) as e:
             raise ModelError(source, f"cannot read the URDF ({e})") from None
     base = spec.base

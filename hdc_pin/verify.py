@@ -35,18 +35,19 @@ is strict JSON and no check can pass on it.
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 
 from .collision import CollisionChecker
-from .exceptions import HdcPinError
+from .exceptions import HdcPinError, PlanFileError
 from .model import FloatingArm
 from .momentum import solve_base_twist
 from .options import MAX_TRAJECTORY_SAMPLES
 from .planfile.format import Plan
-from .planfile.read import arm_of_plan, plan_segment_taus, recorded_acceleration_limits, rollout_options_of_plan
+from .planfile.read import arm_of_plan, as_plan, plan_segment_taus, recorded_acceleration_limits, rollout_options_of_plan
 from .primitives import enumerate_primitives
 from .rollout import make_rollout
 from .timing.limits import RATE_LIMIT_TOLERANCE, limit_ratio, sample_accelerations, urdf_velocity_limits, within
@@ -351,6 +352,29 @@ def segment_mismatches(plan: Plan, arm: FloatingArm) -> list[str]:
 
 TAU_TOLERANCE = 1e-7
 """[rad] A segment's ``tau`` rolled out from its first sample ends within this of its last sample."""
+
+
+def strict_plan(plan: Plan | str | os.PathLike[str], what: str = "") -> tuple[Plan, FloatingArm]:
+    """The one strict plan loader of the commands that use a plan's records (retime, export,
+    figures, replay): the plan (:func:`~hdc_pin.planfile.read.as_plan`), its arm, and its
+    segment records agreeing with its samples (:func:`segment_mismatches`: e.g. no
+    primitive 999, no tampered ``tau``). ``verify`` reports the same mismatches instead.
+
+    Raises:
+        PlanFileError: Naming the plan and the first mismatch (``what`` is added to the message).
+    """
+    plan = as_plan(plan)
+    arm = arm_of_plan(plan)
+    refuse_mismatches(plan, arm, what)
+    return plan, arm
+
+
+def refuse_mismatches(plan: Plan, arm: FloatingArm, what: str = "") -> None:
+    """Raise :class:`PlanFileError` naming the plan and its first :func:`segment_mismatches` (if any)."""
+    mismatches = segment_mismatches(plan, arm)
+    if mismatches:
+        more = f" (and {len(mismatches) - 1} more)" if len(mismatches) > 1 else ""
+        raise PlanFileError(plan.path, f"its records disagree with its samples: {mismatches[0]}{more}{what}; 'hdc-pin verify' lists them")
 
 
 def tau_mismatches(plan: Plan, arm: FloatingArm) -> list[str]:

@@ -8,8 +8,11 @@ distributed, tqdm and matplotlib are imported when a map runs.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
+import signal
 import sys
+import threading
 from pathlib import Path
 
 from ..exceptions import ScenarioError
@@ -66,6 +69,9 @@ def _goal_set(problem, args: argparse.Namespace):
     given = [name for name in ("grid", "radius", "targets") if getattr(args, name) is not None]
     if len(given) != 1:
         raise ScenarioError("goals", "give exactly one of --grid SPACING --extent E, --radius R --directions N, --targets FILE")
+    for flag, owner in (("extent", "grid"), ("directions", "radius")):  # a flag of another goal set would be ignored
+        if getattr(args, flag) is not None and getattr(args, owner) is None:
+            raise ScenarioError(f"--{flag}", f"goes with --{owner} only (the goals here come from --{given[0]})")
     if args.targets is not None:
         return read_targets(args.targets)
     start = problem.rollout.ee_start_world
@@ -102,9 +108,11 @@ class TerminalProgress:
 
 def _client(args: argparse.Namespace):
     """The Dask client of ``--scheduler`` (or $DASK_SCHEDULER_ADDRESS), or None for local processes."""
-    address = args.scheduler or os.environ.get(SCHEDULER_VARIABLE) or None
+    address = args.scheduler if args.scheduler is not None else os.environ.get(SCHEDULER_VARIABLE) or None
     if address is None:
         return None
+    if not address.strip():
+        raise ScenarioError("--scheduler", "is empty: give the scheduler's address (tcp://host:port), or leave --scheduler out to plan locally")
     if args.workers is not None:
         raise ScenarioError("--workers", "sets local worker processes; with --scheduler the cluster's workers plan")
     from ..reachability.runners import connect
@@ -112,9 +120,43 @@ def _client(args: argparse.Namespace):
     return connect(address)
 
 
+#: Signals a map stops on as on Ctrl-C (SIGINT): what ``timeout``, service managers and a closed terminal send.
+STOP_SIGNALS = ("SIGTERM", "SIGHUP")
+
+
+@contextlib.contextmanager
+def stop_signals_interrupt():
+    """Within the block, SIGTERM and SIGHUP raise ``KeyboardInterrupt`` as SIGINT does, so the
+    worker processes are stopped and ``results.csv`` is rebuilt before the exit (130)."""
+    previous = {}
+    if threading.current_thread() is threading.main_thread():  # signal handlers live in the main thread only
+        for name in STOP_SIGNALS:
+            number = getattr(signal, name, None)
+            if number is not None:
+                previous[number] = signal.signal(number, signal.default_int_handler)
+    try:
+        yield
+    finally:
+        for number, handler in previous.items():
+            signal.signal(number, handler)
+
+
+def worker_count(requested: int | None) -> int | None:
+    """``--workers``, at most one per core (a larger number is lowered, with a line saying so).
+
+    A map's workers are CPU-bound, each holding its own model (a few hundred MB
+    at the peak): more processes than cores only share the cores and add memory.
+    """
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    if requested is not None and requested > cores:
+        print(f"--workers {requested}: this machine has {cores} cores; running {cores} worker processes")
+        return cores
+    return requested
+
+
 def run_reach(args: argparse.Namespace) -> int:
     """``hdc-pin reach``: exit 0 once every goal is finished (reached or not), 1 if the cluster
-    cancelled some (rerun to finish), 2 on bad input, 130 on Ctrl-C."""
+    cancelled some (rerun to finish), 2 on bad input, 130 on Ctrl-C (or SIGTERM, SIGHUP)."""
     from ..problem import Problem
     from ..reachability.map import reach
     from ..reachability.store import TABLE
@@ -135,16 +177,23 @@ def run_reach(args: argparse.Namespace) -> int:
     problem = Problem(task)
     goal_set = _goal_set(problem, args)
     client = _client(args)
+    workers = worker_count(args.workers)
     where = f"Dask scheduler {client.scheduler.address}" if client is not None else "local processes"
     bar = TerminalProgress() if sys.stdout.isatty() else None
     try:
-        table = reach(problem, goal_set, client, out=args.out, workers=args.workers, progress=bar, pictures=not args.no_pictures)
+        with stop_signals_interrupt():
+            table = reach(problem, goal_set, client, out=args.out, workers=workers, progress=bar, pictures=not args.no_pictures)
     finally:
         if bar is not None:
             bar.close()
         if client is not None:
             client.close()
-    reached = sum(bool(r["reached"]) for r in table.rows)
+    if table.replanned:
+        print(
+            f"planned {len(table.replanned)} goals again whose row files disagreed with the map "
+            f"(first: {table.replanned[0]})"
+        )
+    reached = sum(r["reached"] is True for r in table.rows)
     failed = sum(r["stop"] == "failed" for r in table.rows)
     print(
         f"{len(table)} goals ({table.resumed} done before this run), {reached} reached ({100 * reached / max(len(table), 1):.0f} %), "

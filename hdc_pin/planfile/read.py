@@ -136,7 +136,7 @@ def plan_file_inputs(plan: Plan) -> list[tuple[str, Path]]:
     """``(what, path)`` of the files a command that reads ``plan`` reads: the plan, its URDF, the meshes."""
     inputs = [("the plan file", plan.path), ("the plan's URDF", plan.urdf_path)]
     try:
-        text = plan.urdf_path.read_text(encoding="utf-8")
+        text = plan.urdf_path.read_text(encoding="utf-8-sig")
     except (OSError, UnicodeDecodeError):
         return inputs
     return inputs + [("a mesh of the plan's URDF", path) for path in mesh_files(text, plan.urdf_path.parent)]

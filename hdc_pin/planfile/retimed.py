@@ -11,11 +11,10 @@ from ..options import MAX_TRAJECTORY_SAMPLES
 from ..rollout import make_rollout
 from ..timing.limits import DEFAULT_MAX_ACCELERATION, acceleration_limits, require_velocity_limits
 from ..timing.retime import samples_bound
-from ..verify import segment_mismatches
+from ..verify import strict_plan
 from .document import arm_plan_document, fill_result
 from .format import Plan, load_plan, write_plan_document
 from .read import (
-    arm_of_plan,
     declared_acceleration_limits,
     plan_file_inputs,
     plan_segment_taus,
@@ -39,23 +38,17 @@ def acceleration_limits_of(plan: Plan, max_acceleration: float | Sequence[float]
     return None, f"the default {DEFAULT_MAX_ACCELERATION:g} rad/s^2 (the plan records none)"
 
 
-def check_retimable(plan: Plan, arm, segments, rollout) -> None:
+def check_retimable(plan: Plan, segments, rollout) -> None:
     """Refuse a plan ``hdc-pin retime`` cannot follow faithfully.
 
+    (A plan whose segment records disagree with its samples is refused before,
+    by :func:`hdc_pin.verify.strict_plan`: retime follows the records.)
+
     Raises:
-        PlanFileError: Its segment records disagree with its samples
-            (:func:`hdc_pin.verify.segment_mismatches`: a primitive the model does
-            not have, a joint moving outside its segment's primitive, a ``tau``
-            whose curve does not end at the segment's last sample), every segment
+        PlanFileError: Every segment
             lasts 0 (the plan would last 0 s), or its retiming
             would exceed :data:`~hdc_pin.options.MAX_TRAJECTORY_SAMPLES` samples.
     """
-    mismatches = segment_mismatches(plan, arm)
-    if mismatches:
-        more = f" (and {len(mismatches) - 1} more)" if len(mismatches) > 1 else ""
-        raise PlanFileError(
-            plan.path, f"its records disagree with its samples: {mismatches[0]}{more}; retime follows the records, so it refuses the plan"
-        )
     if not any(seg.duration > 0 for seg in segments):
         raise PlanFileError(plan.path, "has nothing to time (every segment's tau is 0): a retimed plan would last 0 s, and export refuses that")
     if samples_bound(rollout, segments) > MAX_TRAJECTORY_SAMPLES:
@@ -89,14 +82,14 @@ def retime_plan(plan: Plan | str | Path, out: str | Path, max_acceleration: floa
     plan = plan if isinstance(plan, Plan) else load_plan(plan)
     out = check_output_file(out, plan_file_inputs(plan))
     options = rollout_options_of_plan(plan).replace(time_scaling="limits")
-    arm = arm_of_plan(plan)
+    plan, arm = strict_plan(plan, ": retime follows the records, so it refuses the plan")
     v_lim = require_velocity_limits(arm, str(plan.urdf_path))
     max_acceleration, source = acceleration_limits_of(plan, max_acceleration)
     key = "--max-acceleration" if source == "--max-acceleration" else f"{plan.path}: {source.removeprefix('the plan')}"
     a_lim = acceleration_limits(max_acceleration, arm.joint_names, key)
     rollout = make_rollout(arm, plan.start, options)
     segments = plan_segment_taus(plan)
-    check_retimable(plan, arm, segments, rollout)
+    check_retimable(plan, segments, rollout)
     doc, trajectory = arm_plan_document(
         arm,
         rollout,

@@ -49,7 +49,6 @@ from ..files import check_output_file, write_output
 from ..model import FloatingArm, is_planar_arm
 from ..planfile.format import Plan
 from ..planfile.read import (
-    arm_of_plan,
     as_plan,
     plan_file_inputs,
     recorded_acceleration_limits,
@@ -59,7 +58,7 @@ from ..planfile.read import (
 from ..primitives import enumerate_primitives, rate_bound
 from ..rollout import Segment, make_rollout
 from ..timing.limits import urdf_velocity_limits
-from ..verify import replay_plan
+from ..verify import replay_plan, strict_plan
 from .drawing import ArmDrawing, ArmGeometry
 from .style import primitive_color, signed_label
 
@@ -456,7 +455,7 @@ def write_figures(plan: Plan | str | os.PathLike[str], out_dir: str | os.PathLik
     """
     plan = as_plan(plan)
     rollout_options_of_plan(plan)  # bad input fails before anything is written
-    arm = arm_of_plan(plan)
+    plan, arm = strict_plan(plan)  # records that disagree with the samples (primitive 999): refused
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise OutputError(out, "is not a folder")

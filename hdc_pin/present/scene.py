@@ -58,6 +58,7 @@ from ..files import check_output_file, write_output
 from ..model import FloatingArm, is_planar_arm
 from ..planfile.format import Plan
 from ..planfile.read import arm_of_plan, as_plan, plan_file_inputs
+from ..verify import strict_plan
 from .style import primitive_color, signed_label
 
 #: Animation keyframes per second of plan time [1/s].
@@ -459,7 +460,7 @@ def write_replay_html(plan: Plan | str | os.PathLike[str], out: str | os.PathLik
         OutputError: ``out`` is a folder, an input (the plan, its URDF, a mesh)
             or cannot be written; checked before the scene is built.
     """
-    plan = as_plan(plan)
+    plan, _ = strict_plan(plan)  # records that disagree with the samples (primitive 999): refused
     out = check_output_file(out, plan_file_inputs(plan))  # before the scene is built
     text = static_html(plan, **options)
     write_output(out, text, "the HTML replay")

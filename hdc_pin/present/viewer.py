@@ -28,7 +28,7 @@ with warnings.catch_warnings():  # meshcat 0.3.2 imports zmq.eventloop.ioloop, d
 
 from ..exceptions import ViewerError
 from ..planfile.format import Plan
-from ..planfile.read import arm_of_plan, as_plan
+from ..verify import strict_plan
 from .scene import LOOPBACK, build_scene, check_speed, load_visual_model, write_replay_html
 
 # -- live viewer ----------------------------------------------------------------------
@@ -204,8 +204,7 @@ def replay_live(
         PlanFileError, ModelError: As :func:`write_replay_html`.
         ViewerError: The server did not start or stopped answering.
     """
-    plan = as_plan(plan)
-    arm = arm_of_plan(plan)
+    plan, arm = strict_plan(plan)  # records that disagree with the samples (primitive 999): refused
     visual_model = load_visual_model(arm)  # fail on meshes before starting anything
     stop = stop or threading.Event()
     out = out or sys.stdout

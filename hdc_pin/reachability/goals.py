@@ -21,6 +21,8 @@ import csv
 import io
 import json
 import math
+import os
+import stat
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,6 +34,8 @@ from ..options import check_positive
 
 #: Most goals in one map: a typo in ``--grid`` (0.001 instead of 0.1) would otherwise make billions.
 MAX_GOALS = 200_000
+#: Largest targets file [bytes]: 200000 goals of three full-precision numbers fit well below it.
+MAX_TARGETS_BYTES = 32 << 20
 
 
 @dataclass(frozen=True)
@@ -109,10 +113,16 @@ def grid_goals(start: np.ndarray, spacing: float, extent: Sequence[float], plana
         raise ScenarioError("--extent", f"expected 1, 2 or 3 finite half-widths >= 0 [m], got {extent}")
     if planar and extent[2] > 0:
         raise ScenarioError("--extent", "the arm is planar (its end effector stays in z = const): give E or EX,EY")
-    steps = [int(math.floor(e / spacing + 1e-9)) for e in extent]
+    ratios = [e / spacing for e in extent]  # may be huge or inf (1e300 / 1e-10): no integer made of it yet
+    count = math.prod(2 * r + 1 for r in ratios)
+    if not count <= 2 * MAX_GOALS:  # the grid has about this many goals: far too many, said without the number
+        raise ScenarioError(
+            "--grid", f"spacing {spacing:g} m over extent {', '.join(f'{e:g}' for e in extent)} m makes more than {MAX_GOALS} goals"
+        )
+    steps = [int(math.floor(r + 1e-9)) for r in ratios]
     count = math.prod(2 * k + 1 for k in steps)
     if count > MAX_GOALS:
-        raise ScenarioError("--grid", f"spacing {spacing:g} m over extent {extent} makes {count} goals, more than {MAX_GOALS}")
+        raise ScenarioError("--grid", f"spacing {spacing:g} m over extent {', '.join(f'{e:g}' for e in extent)} m makes {count} goals, more than {MAX_GOALS}")
     axes = [spacing * np.arange(-k, k + 1) for k in steps]
     offsets = np.array(np.meshgrid(*axes, indexing="ij")).reshape(3, -1).T
     points = np.asarray(start, dtype=float) + offsets
@@ -158,7 +168,16 @@ def sphere_goals(start: np.ndarray, radii: Sequence[float], directions: int, pla
 
 def _csv_points(text: str, path: Path) -> list[list[float]]:
     """Rows of X,Y,Z from CSV text: an optional header (``x,y,z`` or ``goal_x,goal_y,goal_z``), blank lines skipped."""
-    rows = [(n, row) for n, row in enumerate(csv.reader(io.StringIO(text)), start=1) if row and any(c.strip() for c in row)]
+    rows = []
+    reader = csv.reader(io.StringIO(text))
+    try:
+        for n, row in enumerate(reader, start=1):
+            if row and any(c.strip() for c in row):
+                rows.append((n, row))
+                if len(rows) > MAX_GOALS + 1:  # a header and MAX_GOALS points at most: stop reading
+                    raise ScenarioError("--targets", f"{path}: more than the {MAX_GOALS} goals a map takes")
+    except csv.Error as e:
+        raise ScenarioError("--targets", f"{path} line {reader.line_num}: not CSV ({e})") from None
     columns = (0, 1, 2)
     if rows:
         header = [c.strip().lower() for c in rows[0][1]]
@@ -182,14 +201,20 @@ def _csv_points(text: str, path: Path) -> list[list[float]]:
 
 def _json_points(text: str, path: Path) -> list:
     """Points from JSON: ``[[x, y, z], ...]``, ``[{"x":..,"y":..,"z":..}, ...]`` or ``{"targets": [...]}``."""
-    try:
-        doc = json.loads(text, parse_constant=lambda token: (_ for _ in ()).throw(ValueError(f"{token} is not a number")))
+    try:  # integers read as floats: a 400-digit one is inf (refused as not finite), not an OverflowError
+        doc = json.loads(
+            text, parse_int=float, parse_constant=lambda token: (_ for _ in ()).throw(ValueError(f"{token} is not a number"))
+        )
+    except RecursionError:
+        raise ScenarioError("--targets", f"{path}: JSON nested too deeply") from None
     except ValueError as e:
         raise ScenarioError("--targets", f"{path}: malformed JSON ({e})") from None
     if isinstance(doc, dict) and "targets" in doc:
         doc = doc["targets"]
     if not isinstance(doc, list):
         raise ScenarioError("--targets", f"{path}: expected a list of [x, y, z] points")
+    if len(doc) > MAX_GOALS:
+        raise ScenarioError("--targets", f"{path}: {len(doc)} goals, more than the {MAX_GOALS} a map takes")
     points = []
     for i, item in enumerate(doc):
         if isinstance(item, dict):
@@ -197,26 +222,55 @@ def _json_points(text: str, path: Path) -> list:
         if not (isinstance(item, list) and len(item) == 3 and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in item)):
             raise ScenarioError("--targets", f"{path}: point {i} is not three numbers x, y, z: {item!r}")
         points.append([float(v) for v in item])
+        if not all(math.isfinite(v) for v in points[-1]):
+            raise ScenarioError("--targets", f"{path}: point {i} is not finite: {points[-1]}")
     return points
+
+
+def _read_targets_text(path: Path) -> str:
+    """The text of a targets file: a regular file of at most :data:`MAX_TARGETS_BYTES`, UTF-8 (a BOM is dropped).
+
+    Opened without blocking (a FIFO does not wait for a writer) and refused unless
+    it is a regular file; at most ``MAX_TARGETS_BYTES + 1`` bytes are read.
+    """
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    except FileNotFoundError:
+        raise ScenarioError("--targets", f"{path}: file not found") from None
+    except IsADirectoryError:
+        raise ScenarioError("--targets", f"{path}: is a folder, not a targets file") from None
+    except OSError as e:
+        raise ScenarioError("--targets", f"{path}: cannot read ({e.strerror or e})") from None
+    with os.fdopen(fd, "rb") as f:
+        info = os.fstat(f.fileno())
+        if stat.S_ISDIR(info.st_mode):
+            raise ScenarioError("--targets", f"{path}: is a folder, not a targets file")
+        if not stat.S_ISREG(info.st_mode):
+            raise ScenarioError("--targets", f"{path}: not a regular file (a pipe, a device or a socket): give a file of goals")
+        try:
+            data = f.read(MAX_TARGETS_BYTES + 1)
+        except OSError as e:
+            raise ScenarioError("--targets", f"{path}: cannot read ({e.strerror or e})") from None
+    if len(data) > MAX_TARGETS_BYTES:
+        raise ScenarioError("--targets", f"{path}: larger than {MAX_TARGETS_BYTES // (1 << 20)} MiB (a map takes at most {MAX_GOALS} goals)")
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as e:
+        raise ScenarioError("--targets", f"{path}: not a UTF-8 text file ({e.reason})") from None
 
 
 def read_targets(path: str | Path) -> GoalSet:
     """Goal positions [m] (world frame) from a ``.json`` file, or CSV (any other name).
 
+    The file must be a regular file of at most :data:`MAX_TARGETS_BYTES`; reading
+    stops at :data:`MAX_GOALS` points (a header line allowed, a UTF-8 BOM dropped).
+
     Raises:
-        ScenarioError: ``--targets``: missing or unreadable file, a bad row, no points, NaN.
+        ScenarioError: ``--targets``: missing, unreadable, not a regular file or too
+            large, a bad row, too many points, no points, NaN.
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ScenarioError("--targets", f"{path}: file not found") from None
-    except IsADirectoryError:
-        raise ScenarioError("--targets", f"{path}: is a folder, not a targets file") from None
-    except UnicodeDecodeError as e:
-        raise ScenarioError("--targets", f"{path}: not a UTF-8 text file ({e.reason})") from None
-    except OSError as e:
-        raise ScenarioError("--targets", f"{path}: cannot read ({e.strerror or e})") from None
+    text = _read_targets_text(path)
     points = _json_points(text, path) if path.suffix.lower() == ".json" else _csv_points(text, path)
     if not points:
         raise ScenarioError("--targets", f"{path}: no points")

@@ -81,6 +81,8 @@ class ReachTable:
         planar: The arm moves in a plane z = const.
         folder: The map folder, or None.
         resumed: Goals that were finished in the folder before this run.
+        replanned: Row files found in the folder that disagreed with the map (and why):
+            their goals were planned again (:meth:`~hdc_pin.reachability.store.MapFolder.finished`).
     """
 
     rows: tuple[dict, ...]
@@ -88,6 +90,7 @@ class ReachTable:
     planar: bool
     folder: Path | None = None
     resumed: int = 0
+    replanned: tuple[str, ...] = ()
 
     columns = COLUMNS
 
@@ -192,11 +195,12 @@ def reach(
         urdf = folder / COMPOSED_URDF if composed else plan_urdf_path(problem, folder / START_PLAN)
         if store is not None:
             store.begin(problem.arm.urdf_text if composed else None)
-            if not store.has_start_plan():  # after robot.urdf: its replay reads it
+            if not store.start_plan_ok():  # after robot.urdf: its replay reads it (a corrupt one is replaced)
                 store.write_start_plan(_start_plan(problem, folder, urdf))
         elif composed:
             (folder / COMPOSED_URDF).write_text(problem.arm.urdf_text, encoding="utf-8")
-        rows = store.finished() if store is not None else {}
+        rows = store.finished(lambda goal: goal_seed(task.planner.seed, goal)) if store is not None else {}
+        replanned = tuple(store.replanned) if store is not None else ()
         jobs = make_jobs(problem, goal_set, folder, urdf, skip=list(rows))
         if client is not None:
             runner = DaskRunner(task, client)
@@ -222,7 +226,9 @@ def reach(
         finally:
             if store is not None:
                 store.write_table(rows.values())
-        table = ReachTable(tuple(rows[i] for i in sorted(rows)), start, planar, None if store is None else store.folder, resumed)
+        table = ReachTable(
+            tuple(rows[i] for i in sorted(rows)), start, planar, None if store is None else store.folder, resumed, replanned
+        )
         if store is not None and pictures and len(rows) == total:
             from ..present.reach_pictures import write_map_pictures  # matplotlib and meshcat: only when drawing
 
@@ -232,5 +238,7 @@ def reach(
             )
         return table
     finally:
+        if store is not None:
+            store.close()
         if scratch is not None:
             scratch.cleanup()

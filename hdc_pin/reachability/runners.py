@@ -139,18 +139,111 @@ class LocalRunner:
 # -- Dask ----------------------------------------------------------------------------------
 
 
-def connect(address: str, timeout: float | None = None):
-    """A ``distributed.Client`` of the scheduler at ``address``.
+#: Schemes of a scheduler address ``--scheduler`` takes.
+SCHEDULER_SCHEMES = ("tcp", "tls")
+#: Largest handshake a scheduler sends first [bytes] (a real one is about 60).
+MAX_HANDSHAKE_BYTES = 1 << 16
+
+
+def _refuse(address: str, reason: str) -> OptionError:
+    return OptionError("--scheduler", f"{address!r}: {reason}")
+
+
+def check_scheduler_address(address: str) -> tuple[str, str, int]:
+    """``(scheme, host, port)`` of a scheduler address ``tcp://host:port`` or ``tls://host:port``
+    (``host:port``: tcp), split by distributed's own address parsers.
 
     Raises:
-        OptionError: ``--scheduler``: no scheduler answers there within ``timeout`` [s].
+        OptionError: ``--scheduler``: another scheme, no host or no port.
     """
-    timeout = SCHEDULER_TIMEOUT if timeout is None else timeout
+    from distributed.comm.addressing import parse_address, parse_host_port
+
     try:
+        scheme, location = parse_address(address)
+        host, port = parse_host_port(location)
+    except (ValueError, TypeError) as e:
+        raise _refuse(address, f"not a scheduler address tcp://HOST:PORT ({' '.join(str(e).split())})") from None
+    if scheme not in SCHEDULER_SCHEMES:
+        raise _refuse(address, f"scheme {scheme!r}; a scheduler is reached over {' or '.join(SCHEDULER_SCHEMES)} (tcp://HOST:PORT)")
+    if not host or any(c.isspace() for c in host) or not (isinstance(port, int) and 0 < port < 65536):
+        raise _refuse(address, "not a scheduler address tcp://HOST:PORT (a host name and a port 1..65535)")
+    return scheme, host, port
+
+
+def _read_exactly(sock, count: int, deadline: float) -> bytes:
+    import time
+
+    data = b""
+    while len(data) < count:
+        left = deadline - time.monotonic()
+        if left <= 0:
+            raise TimeoutError("no answer")
+        sock.settimeout(left)
+        chunk = sock.recv(count - len(data))
+        if not chunk:
+            raise ConnectionError("the peer closed the connection")
+        data += chunk
+    return data
+
+
+def probe_scheduler(host: str, port: int, timeout: float) -> None:
+    """Check that a Dask scheduler answers at ``host:port`` (plain TCP) within ``timeout`` [s], before a Client connects.
+
+    A scheduler sends its handshake first: an 8-byte length, then frames that
+    distributed's own protocol (:func:`distributed.protocol.utils.unpack_frames`,
+    :func:`distributed.protocol.core.loads`) reads as a dict with ``pickle-protocol``.
+    The length is checked before anything is read (a peer answering with
+    HTTP-like bytes would otherwise make distributed allocate exabytes), and the
+    whole exchange is bounded by ``timeout`` (a silent peer is given up).
+
+    Raises:
+        OSError, TimeoutError, ValueError: Nothing answers, nothing in time, or not a scheduler.
+    """
+    import socket
+    import struct
+    import time
+
+    from distributed.protocol.core import loads
+    from distributed.protocol.utils import unpack_frames
+
+    deadline = time.monotonic() + timeout
+    with socket.create_connection((host, port), timeout=timeout) as sock:
+        (length,) = struct.unpack("<Q", _read_exactly(sock, 8, deadline))
+        if not 8 <= length <= MAX_HANDSHAKE_BYTES:
+            raise ValueError("the peer does not speak the Dask protocol (no scheduler handshake)")
+        try:
+            handshake = loads(unpack_frames(_read_exactly(sock, length, deadline)), deserialize=False)
+        except Exception:  # whatever the bytes are, they are not a handshake
+            handshake = None
+        if not (isinstance(handshake, dict) and "pickle-protocol" in handshake):
+            raise ValueError("the peer does not speak the Dask protocol (no scheduler handshake)")
+
+
+def connect(address: str, timeout: float | None = None):
+    """A ``distributed.Client`` of the scheduler at ``address`` (``tcp://host:port`` or ``tls://host:port``).
+
+    The address is checked first (:func:`check_scheduler_address`), a plain TCP
+    scheduler probed (:func:`probe_scheduler`), and the client then connects
+    with the rest of ``timeout``. A TLS scheduler is reached with distributed's
+    own TLS settings (``distributed.comm.tls.*`` in the Dask configuration).
+    Tasks travel to the workers as pickles: the scheduler and its workers must be trusted.
+
+    Raises:
+        OptionError: ``--scheduler``: a bad address, or no scheduler answers there within ``timeout`` [s].
+    """
+    import time
+
+    timeout = SCHEDULER_TIMEOUT if timeout is None else timeout
+    scheme, host, port = check_scheduler_address(address)
+    start = time.monotonic()
+    try:
+        if scheme == "tcp":
+            probe_scheduler(host, port, timeout)
         from distributed import Client
 
-        return Client(address, timeout=timeout, set_as_default=False)
-    except (OSError, TimeoutError, ValueError) as e:
+        left = max(1.0, timeout - (time.monotonic() - start))
+        return Client(address, timeout=left, set_as_default=False)
+    except Exception as e:  # one line, whatever distributed raised
         reason = " ".join(str(e).split()) or type(e).__name__
         raise OptionError("--scheduler", f"cannot reach a Dask scheduler at {address!r} within {timeout:g} s ({reason})") from None
 

@@ -24,11 +24,11 @@ import io
 import json
 import math
 import tempfile
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 
 from ..exceptions import MapMismatch, OutputError
-from ..files import write_atomically
+from ..files import write_output
 from ..planfile.format import write_plan_document
 from .worker import COLUMNS, GoalOutcome
 
@@ -39,6 +39,8 @@ TABLE = "results.csv"
 START_PLAN = "start.json"
 COMPOSED_URDF = "robot.urdf"
 ROWS = "goals"
+#: The lock file of a running map (:meth:`MapFolder._take_lock`).
+LOCK = ".lock"
 
 
 def row_name(index: int) -> str:
@@ -56,10 +58,12 @@ def _differences(stored: dict, wanted: dict) -> list[str]:
     out = []
     if stored.get("task") != wanted["task"]:
         out.append("the scenario (robot, start, rollout or search space)")
+    planner = stored.get("planner") if isinstance(stored.get("planner"), dict) else {}
     for key, value in wanted["planner"].items():
-        if stored.get("planner", {}).get(key) != value:
-            out.append(f"planner.{key} ({stored.get('planner', {}).get(key)!r} there, {value!r} here)")
-    goals, there = wanted["goals"], stored.get("goals", {})
+        if planner.get(key) != value:
+            out.append(f"planner.{key} ({planner.get(key)!r} there, {value!r} here)")
+    goals = wanted["goals"]
+    there = stored.get("goals") if isinstance(stored.get("goals"), dict) else {}
     if there.get("points") != goals["points"]:
         out.append(f"the goal set ({there.get('kind')} of {there.get('count')} goals there, {goals['kind']} of {goals['count']} here)")
     return out
@@ -90,6 +94,7 @@ class MapFolder:
         path = folder / MANIFEST
         if folder.exists() and not folder.is_dir():
             raise OutputError(folder, "is a file, not a folder: --out names the map folder")
+        self._check_kinds()
         if path.is_file():
             stored = self._read_manifest(path)
             differences = _differences(stored, self.manifest)
@@ -101,10 +106,62 @@ class MapFolder:
                 )
             self.resumed = True
         else:
-            if folder.is_dir() and any(folder.iterdir()):
+            if folder.is_dir() and any(p.name != LOCK for p in folder.iterdir()):
                 raise OutputError(folder, f"is not empty and holds no {MANIFEST}: choose a new or empty folder for the map")
             self.resumed = False
         self._check_writable()
+        self._lock = self._take_lock()
+
+    def _check_kinds(self) -> None:
+        """Every name the map uses is of its kind (a file, or a folder), or not there yet.
+
+        Raises:
+            OutputError: e.g. ``results.csv`` is a folder.
+        """
+        for name, folder in ((MANIFEST, False), (TABLE, False), (START_PLAN, False), (COMPOSED_URDF, False), (ROWS, True), ("plans", True)):
+            path = self.folder / name
+            if path.is_symlink() or (path.exists() and path.is_dir() != folder):
+                raise OutputError(path, f"is not a {'folder' if folder else 'regular file'}: the map keeps its {name} there")
+
+    def _take_lock(self):
+        """Lock the folder for this run (``.lock``, an advisory ``flock``), so two runs never plan one map.
+
+        Raises:
+            OutputError: Another ``hdc-pin reach`` holds the folder.
+        """
+        try:
+            import fcntl
+        except ImportError:  # pragma: no cover - not POSIX: no lock
+            return None
+        try:
+            handle = open(self.folder / LOCK, "a")
+        except OSError as e:
+            raise OutputError(self.folder, f"cannot write the map folder ({e.strerror or e})") from None
+        try:
+            fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            handle.close()
+            raise OutputError(self.folder, "is in use by another 'hdc-pin reach' run: wait for it, or choose another --out") from None
+        return handle
+
+    def close(self) -> None:
+        """Release the folder's lock (the lock file stays; it holds nothing)."""
+        handle, self._lock = getattr(self, "_lock", None), None
+        if handle is not None:
+            handle.close()
+
+    def start_plan_ok(self) -> bool:
+        """``start.json`` is there and reads as a plan file (a corrupt one is written again)."""
+        from ..exceptions import HdcPinError
+        from ..planfile.format import load_plan
+
+        if not self.has_start_plan():
+            return False
+        try:
+            load_plan(self.folder / START_PLAN)
+        except HdcPinError:
+            return False
+        return True
 
     def _read_manifest(self, path: Path) -> dict:
         try:
@@ -129,10 +186,10 @@ class MapFolder:
         """Write the composed URDF (if any) and ``reach.json`` (a new map), before any goal is planned."""
         if composed_urdf is not None:
             urdf = self.folder / COMPOSED_URDF
-            if not urdf.is_file() or urdf.read_text(encoding="utf-8") != composed_urdf:
-                write_atomically(urdf, composed_urdf)
+            if not urdf.is_file() or urdf.read_bytes() != composed_urdf.encode("utf-8"):
+                write_output(urdf, composed_urdf, "the map's composed URDF")
         if not self.resumed:
-            write_atomically(self.folder / MANIFEST, json.dumps(self.manifest, allow_nan=False) + "\n")
+            write_output(self.folder / MANIFEST, json.dumps(self.manifest, allow_nan=False) + "\n", "the map's manifest")
 
     def has_start_plan(self) -> bool:
         """``start.json`` is there."""
@@ -142,18 +199,34 @@ class MapFolder:
         """Write ``start.json``: the plan of the arm staying at its start."""
         write_plan_document(self.folder / START_PLAN, document)
 
-    def finished(self) -> dict[int, dict]:
-        """The rows of the finished goals, by index (a row file that cannot be read does not count)."""
+    def finished(self, seed_of: Callable[[Sequence[float]], int] | None = None) -> dict[int, dict]:
+        """The rows of the finished goals, by index.
+
+        A row file counts only if it agrees with the manifest (:func:`row_problem`:
+        its goal is the manifest's goal of its index, its seed ``seed_of(goal)``,
+        every column of the type the map writes, a reached goal's plan file there);
+        any other row file is left out, so its goal is planned again, and the
+        reason is kept in :attr:`replanned` (``"goal 3: ..."``).
+        """
         rows: dict[int, dict] = {}
-        count = self.manifest["goals"]["count"]
+        self.replanned: list[str] = []
+        points = self.manifest["goals"]["points"]
         for path in sorted((self.folder / ROWS).glob("*.json")):
             try:
+                if not path.is_file() or path.stat().st_size > MAX_ROW_BYTES:
+                    raise ValueError("not a row file")
                 row = json.loads(path.read_text(encoding="utf-8"))
-                index = int(row["index"])
-            except (OSError, ValueError, KeyError, TypeError):
+            except (OSError, ValueError, RecursionError, UnicodeDecodeError):
+                row = None
+            index = row.get("index") if isinstance(row, dict) else None
+            if type(index) is not int or not 0 <= index < len(points) or path.name != Path(row_name(index)).name:
+                self.replanned.append(f"{ROWS}/{path.name}: not a row file of this map")
                 continue
-            if 0 <= index < count and path.name == Path(row_name(index)).name:
-                rows[index] = row
+            problem = row_problem(row, points[index], None if seed_of is None else seed_of(points[index]), self.folder)
+            if problem is not None:
+                self.replanned.append(f"goal {index}: its row file {problem}")
+                continue
+            rows[index] = row
         return rows
 
     def record(self, outcome: GoalOutcome) -> dict:
@@ -162,17 +235,81 @@ class MapFolder:
         index = int(row["index"])
         row["plan"] = None
         if outcome.document is not None:
-            write_plan_document(self.folder / plan_name(index), outcome.document)
+            write_plan_document(self.folder / plan_name(index), outcome.document)  # OutputError if it cannot
             row["plan"] = plan_name(index)
         row["worker_time"] = outcome.worker_time
-        write_atomically(self.folder / row_name(index), json.dumps(row, allow_nan=False) + "\n")
+        write_output(self.folder / row_name(index), json.dumps(row, allow_nan=False) + "\n", f"the row of goal {index}")
         return row
 
     def write_table(self, rows: Iterable[dict]) -> Path:
         """Rewrite ``results.csv`` from ``rows`` (sorted by index)."""
         path = self.folder / TABLE
-        write_atomically(path, table_csv(rows))
+        write_output(path, table_csv(rows), "the results table")
         return path
+
+
+#: Largest row file read back [bytes] (a row is a few hundred bytes).
+MAX_ROW_BYTES = 1 << 20
+
+_NUMBER, _INTEGER, _TEXT = "number", "integer", "text"
+#: The type of every column of a row file, and whether it may be null.
+ROW_TYPES = {
+    "index": (_INTEGER, False),
+    "goal_x": (_NUMBER, False),
+    "goal_y": (_NUMBER, False),
+    "goal_z": (_NUMBER, False),
+    "distance": (_NUMBER, False),
+    "seed": (_INTEGER, False),
+    "reached": (bool, False),
+    "error": (_NUMBER, True),
+    "segments": (_INTEGER, True),
+    "arc": (_NUMBER, True),
+    "evaluations": (_INTEGER, True),
+    "wall_time": (_NUMBER, True),
+    "stop": (_TEXT, True),
+    "mode": (_TEXT, True),
+    "attitude_deviation": (_NUMBER, True),
+    "failure": (_TEXT, True),
+    "plan": (_TEXT, True),
+}
+
+
+def _of_type(value, kind) -> bool:
+    if kind is bool:
+        return isinstance(value, bool)
+    if isinstance(value, bool):
+        return False
+    if kind == _INTEGER:
+        return isinstance(value, int)
+    if kind == _NUMBER:
+        return isinstance(value, (int, float)) and math.isfinite(value)
+    return isinstance(value, str)
+
+
+def row_problem(row: dict, goal: Sequence[float], seed: int | None, folder: Path) -> str | None:
+    """Why a row file cannot count as its goal's result (None if it can).
+
+    It must hold every column (:data:`ROW_TYPES`: ``"reached": "false"`` is a
+    string, not a boolean), the manifest's goal of its index exactly, the goal's
+    seed (``seed``, unless None), and, if reached, the plan file it names
+    (:func:`plan_name`) must be there.
+    """
+    for column, (kind, nullable) in ROW_TYPES.items():
+        if column not in row:
+            return f"has no {column!r}"
+        value = row[column]
+        if not ((nullable and value is None) or _of_type(value, kind)):
+            return f"has {column} = {value!r}, not {'a boolean' if kind is bool else 'an ' + kind if kind == _INTEGER else 'a ' + kind}"
+    if [row["goal_x"], row["goal_y"], row["goal_z"]] != [float(v) for v in goal]:
+        return f"is for the goal {[row['goal_x'], row['goal_y'], row['goal_z']]}, the map's goal {row['index']} is {list(goal)}"
+    if seed is not None and row["seed"] != seed:
+        return f"has seed {row['seed']}, the goal's seed is {seed}"
+    if row["reached"]:
+        if row["plan"] != plan_name(row["index"]):
+            return f"is reached but names the plan {row['plan']!r}, not {plan_name(row['index'])!r}"
+        if not (folder / row["plan"]).is_file():
+            return f"is reached but its plan file {row['plan']} is missing"
+    return None
 
 
 def format_value(value) -> str:

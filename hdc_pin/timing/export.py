@@ -67,7 +67,7 @@ from ..files import check_output_file, write_outputs_together
 from ..planfile.format import Plan, load_plan
 from ..planfile.read import arm_of_plan, plan_file_inputs, recorded_acceleration_limits
 from ..timing.limits import require_velocity_limits
-from ..verify import rate_limit_report, segment_mismatches
+from ..verify import rate_limit_report, refuse_mismatches
 
 FORMATS = ("csv", "ros2", "json")
 JSON_FORMAT = "hdc-pin-trajectory"
@@ -138,9 +138,7 @@ def samples_of_plan(plan: Plan) -> Samples:
         raise PlanFileError(
             plan.path, f"its samples break its joint limits (largest ratio to the limit: {worst or 'none'}{jumps}); 'hdc-pin verify' fails it"
         )
-    mismatches = segment_mismatches(plan, arm)
-    if mismatches:
-        raise PlanFileError(plan.path, f"its records disagree with its samples: {mismatches[0]}; 'hdc-pin verify' fails it")
+    refuse_mismatches(plan, arm)  # segment records that disagree with the samples (a tampered tau)
     return Samples(
         joint_names=plan.joints,
         time=plan.time,
