@@ -237,8 +237,8 @@ def plan(
     distance = float(np.linalg.norm(problem.goal - problem.rollout.com_world))
     if distance > reach_bound(problem.arm):
         # Provably out of reach from the fixed CoM: report the initial guess at once.
-        ctx.evaluate(c0, x0)
-        return _result(ctx, None, c0, x0, stop="unreachable")
+        ctx.evaluate(c0, x0)  # the result names the planner asked for (auto would have started with slots)
+        return _result(ctx, None, c0, x0, stop="unreachable", mode=options.mode if options.mode in ("long", "optimal") else "slots")
     prefix: tuple[Segment, ...] = ()
     slots = None
     stages: dict[str, float] = {}

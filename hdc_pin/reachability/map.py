@@ -193,15 +193,17 @@ def reach(
     try:
         composed = problem.urdf_path is None
         urdf = folder / COMPOSED_URDF if composed else plan_urdf_path(problem, folder / START_PLAN)
+        rows = store.finished(lambda goal: goal_seed(task.planner.seed, goal)) if store is not None else {}
+        replanned = tuple(store.replanned) if store is not None else ()
+        jobs = make_jobs(problem, goal_set, folder, urdf, skip=list(rows))
+        if store is not None:  # before anything is written
+            store.check_pending(job.index for job in jobs)
         if store is not None:
             store.begin(problem.arm.urdf_text if composed else None)
             if not store.start_plan_ok():  # after robot.urdf: its replay reads it (a corrupt one is replaced)
                 store.write_start_plan(_start_plan(problem, folder, urdf))
         elif composed:
             (folder / COMPOSED_URDF).write_text(problem.arm.urdf_text, encoding="utf-8")
-        rows = store.finished(lambda goal: goal_seed(task.planner.seed, goal)) if store is not None else {}
-        replanned = tuple(store.replanned) if store is not None else ()
-        jobs = make_jobs(problem, goal_set, folder, urdf, skip=list(rows))
         if client is not None:
             runner = DaskRunner(task, client)
         else:  # no more processes than goals to plan

@@ -229,6 +229,18 @@ class MapFolder:
             rows[index] = row
         return rows
 
+    def check_pending(self, indices: Iterable[int]) -> None:
+        """Before planning: the row and plan file names of the goals to plan are free or regular files.
+
+        Raises:
+            OutputError: One of them is a folder (or another non-file): the goal could not be recorded.
+        """
+        for index in indices:
+            for name in (row_name(index), plan_name(index)):
+                path = self.folder / name
+                if path.is_symlink() or (path.exists() and not path.is_file()):
+                    raise OutputError(path, "is not a regular file: the map would write the goal's result there")
+
     def record(self, outcome: GoalOutcome) -> dict:
         """Write a finished goal: its plan file (if reached), then its row file. Returns the row."""
         row = dict(outcome.row)
