@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import json
 import os
+import signal
+import subprocess
+import time
 from pathlib import Path
 
 import numpy as np
@@ -129,3 +133,32 @@ def exit_2(capfd, argv: list[str], message: str, folder: Path | None = None) -> 
     if folder is not None:
         assert snapshot(folder) == before
     return err
+
+
+def edited_plan(source: Path, folder: Path, edit, name: str = "edited.json") -> Path:
+    """A copy of a plan in ``folder`` (its URDF path made absolute), edited by ``edit(doc)``."""
+    doc = json.loads(source.read_text())
+    doc["robot"]["urdf"] = str((source.parent / doc["robot"]["urdf"]).resolve())
+    edit(doc)
+    path = folder / name
+    path.write_text(json.dumps(doc))
+    return path
+
+
+def signal_mid_map(command: list[str], out: Path, sig: int = signal.SIGINT, wait: float = 120.0, before=None):
+    """Run ``command`` (a ``reach`` into ``out``), send ``sig`` once two goals are done; returns
+    ``(returncode, stderr, before(process))`` (``before`` runs just before the signal)."""
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=ROOT)
+    try:
+        deadline = time.monotonic() + wait
+        while time.monotonic() < deadline and len(list((out / "goals").glob("*.json"))) < 2:
+            assert process.poll() is None, process.communicate()
+            time.sleep(0.02)
+        seen = before(process) if before is not None else None
+        process.send_signal(sig)
+        _, err = process.communicate(timeout=wait)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait(timeout=10)
+    return process.returncode, err, seen

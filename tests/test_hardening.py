@@ -18,7 +18,7 @@ import warnings
 from pathlib import Path
 
 import pytest
-from conftest import PAPER_SCENARIO, PLANAR_URDF, ROOT, exit_2, scenario_variant, snapshot
+from conftest import PAPER_SCENARIO, PLANAR_URDF, ROOT, edited_plan, exit_2, scenario_variant, snapshot
 
 import hdc_pin
 from hdc_pin.cli import main
@@ -97,16 +97,6 @@ def planar_plan(tmp_path_factory) -> Path:
     return out
 
 
-def _edited_plan(source: Path, folder: Path, edit, name: str = "edited.json") -> Path:
-    """A copy of a plan in ``folder`` (its URDF path made absolute), edited by ``edit(doc)``."""
-    doc = json.loads(source.read_text())
-    doc["robot"]["urdf"] = str((source.parent / doc["robot"]["urdf"]).resolve())
-    edit(doc)
-    path = folder / name
-    path.write_text(json.dumps(doc))
-    return path
-
-
 def _read_only_folder(tmp_path: Path) -> Path:
     """A folder in which no file can be created, even by root (``/proc`` then)."""
     if hasattr(os, "geteuid") and os.geteuid() != 0:
@@ -155,7 +145,7 @@ def _non_finite_plans(source: Path, folder: Path) -> list[Path]:
     def huge_times(doc):
         doc["trajectory"]["time"] = [t * 1e300 for t in doc["trajectory"]["time"]]
 
-    return [_edited_plan(source, folder, huge_joint, "joint.json"), _edited_plan(source, folder, huge_times, "times.json")]
+    return [edited_plan(source, folder, huge_joint, "joint.json"), edited_plan(source, folder, huge_times, "times.json")]
 
 
 def test_02_verify_never_passes_on_non_finite_values(planar_plan, tmp_path, capsys):
@@ -266,7 +256,7 @@ def test_07_joints_moving_in_zero_time_are_refused(planar_plan, tmp_path, capfd)
     def zero_times(doc):
         doc["trajectory"]["time"] = [0.0] * len(doc["trajectory"]["time"])
 
-    plan = _edited_plan(planar_plan, tmp_path, zero_times)
+    plan = edited_plan(planar_plan, tmp_path, zero_times)
     for command in (["verify", plan], ["figures", plan, "--out-dir", tmp_path / "figures"], ["replay", plan, "--html", tmp_path / "r.html"]):
         exit_2(capfd, command, "trajectory.joints move in zero time between samples 1 and 2 (t = 0.0 s)", tmp_path)
 
@@ -423,13 +413,13 @@ def test_14_verify_cross_checks_the_plans_records(planar_plan, tmp_path, capfd):
         "status.json": (false_status, "result.status is 'reached', but the replay ends"),
     }
     for name, (edit, message) in cases.items():
-        plan = _edited_plan(planar_plan, tmp_path, edit, name)
+        plan = edited_plan(planar_plan, tmp_path, edit, name)
         capfd.readouterr()
         assert main(["verify", str(plan)]) == 1, name
         report = _strict_json(capfd.readouterr().out)
         assert any(message in line for line in report["record_mismatches"]), (name, report["record_mismatches"])
     for tolerance in ("-1", "0", "1e999"):  # 1e999 is a JSON number that Python reads as infinity
-        plan = _edited_plan(planar_plan, tmp_path, lambda d: d["goal"].update(tolerance="TOLERANCE"), "tolerance.json")
+        plan = edited_plan(planar_plan, tmp_path, lambda d: d["goal"].update(tolerance="TOLERANCE"), "tolerance.json")
         plan.write_text(plan.read_text().replace('"TOLERANCE"', tolerance))
         exit_2(capfd, ["verify", plan], "goal.tolerance must be a finite number > 0")
 
@@ -486,7 +476,7 @@ def test_16_docs_point_at_no_missing_file():
     ids=["locked-string", "locked-bool", "version-1.0", "version-true", "direction-0", "stay-with-direction", "primitive-float", "duration-string", "limit-bool", "segment-index", "segment-order"],
 )
 def test_extra_plan_file_values_are_checked(planar_plan, tmp_path, capfd, edit, message):
-    plan = _edited_plan(planar_plan, tmp_path, edit)
+    plan = edited_plan(planar_plan, tmp_path, edit)
     for command in (["verify", plan], ["figures", plan, "--out-dir", tmp_path / "figures"]):
         exit_2(capfd, command, message, tmp_path)
 
@@ -498,7 +488,7 @@ def test_extra_non_strict_json_plan_is_refused(planar_plan, tmp_path, capfd, tok
     doc = json.loads(text)
     old = json.dumps(doc["goal"]["tolerance"])
     plan = tmp_path / "nan.json"
-    plan.write_text(_edited_plan(planar_plan, tmp_path, lambda d: None).read_text().replace(f'"tolerance": {old}', f'"tolerance": {token}'))
+    plan.write_text(edited_plan(planar_plan, tmp_path, lambda d: None).read_text().replace(f'"tolerance": {old}', f'"tolerance": {token}'))
     assert token in plan.read_text()
     exit_2(capfd, ["verify", plan], f"not strict JSON: {token} is not a number")
 

@@ -15,14 +15,13 @@ import json
 import os
 import signal
 import socket
-import subprocess
 import sys
 import threading
 import time
 from pathlib import Path
 
 import pytest
-from conftest import PAPER_SCENARIO, PLANAR_URDF, ROOT, exit_2, scenario_variant, snapshot
+from conftest import PAPER_SCENARIO, PLANAR_URDF, exit_2, scenario_variant, signal_mid_map, snapshot
 
 from hdc_pin.cli import main
 from hdc_pin.reachability.store import row_name
@@ -225,21 +224,13 @@ def test_09_sigterm_and_sighup_stop_a_map_as_ctrl_c(tmp_path, sig):
     out = tmp_path / "map"
     command = [sys.executable, "-m", "hdc_pin.cli", "reach", str(PAPER_SCENARIO), "--out", str(out), "--grid", "0.1", "--extent", "0.1",
                "--max-evaluations", "300", "--workers", "1", "--no-pictures"]  # fmt: skip
-    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=ROOT)
-    try:
-        deadline = time.monotonic() + WAIT
-        while time.monotonic() < deadline and len(list((out / "goals").glob("*.json"))) < 2:
-            assert process.poll() is None, process.communicate()
-            time.sleep(0.02)
+    def workers_seen(process):
         workers = _workers_of(process.pid)
         assert workers
-        process.send_signal(sig)
-        _, err = process.communicate(timeout=WAIT)
-    finally:
-        if process.poll() is None:
-            process.kill()
-            process.wait(timeout=10)
-    assert process.returncode == 130 and b"hdc-pin: interrupted" in err, err
+        return workers
+
+    returncode, err, workers = signal_mid_map(command, out, sig, WAIT, before=workers_seen)
+    assert returncode == 130 and b"hdc-pin: interrupted" in err, err
     deadline = time.monotonic() + 10
     while time.monotonic() < deadline and any(psutil.pid_exists(p) and psutil.Process(p).status() != psutil.STATUS_ZOMBIE for p in workers):
         time.sleep(0.1)

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from conftest import PAPER_SCENARIO, ROOT, exit_2, scenario_variant, snapshot
+from conftest import PAPER_SCENARIO, edited_plan, exit_2, scenario_variant, snapshot
 
 from hdc_pin.cli import main
 from hdc_pin.exceptions import RetimeError
@@ -40,19 +40,6 @@ def plans(tmp_path_factory) -> tuple[Path, Path]:
     return unit, timed
 
 
-def _edited(source: Path, folder: Path, edit, name: str = "edited.json") -> Path:
-    """A copy of a plan in ``folder`` (its URDF path made absolute), edited by ``edit(doc)``."""
-    doc = json.loads(source.read_text())
-    doc["robot"]["urdf"] = str((source.parent / doc["robot"]["urdf"]).resolve())
-    edit(doc)
-    path = folder / name
-    path.write_text(json.dumps(doc))
-    return path
-
-
-# -- High -------------------------------------------------------------------------------
-
-
 def test_01_export_refuses_samples_that_break_their_limits(plans, tmp_path, capfd):
     """Velocities x100 (verify exits 1 on it), and a constant-speed plan whose doubled
     boundary samples were pulled 1 ns apart with accelerations of 0 (with and without
@@ -64,7 +51,7 @@ def test_01_export_refuses_samples_that_break_their_limits(plans, tmp_path, capf
     def faster(doc):
         doc["trajectory"]["joint_velocities"] = [[100 * v for v in row] for row in doc["trajectory"]["joint_velocities"]]
 
-    fast = _edited(timed, out, faster, "fast.json")
+    fast = edited_plan(timed, out, faster, "fast.json")
     assert main(["verify", str(fast)]) == 1
     for fmt in ("csv", "ros2", "json"):
         exit_2(capfd, ["export", fast, "--format", fmt, "--out", out / f"t.{fmt}"], "its samples break its joint limits", out)
@@ -81,10 +68,10 @@ def test_01_export_refuses_samples_that_break_their_limits(plans, tmp_path, capf
             doc["robot"]["acceleration_limits"] = [1.0] * len(doc["robot"]["joints"])
 
     assert any(a == b for a, b in zip(load_plan(unit).time[1:], load_plan(unit).time[:-1]))  # it has doubled samples
-    apart = _edited(unit, out, pulled_apart, "apart.json")
+    apart = edited_plan(unit, out, pulled_apart, "apart.json")
     assert np.all(np.diff(load_plan(apart).time) > 0)
     exit_2(capfd, ["export", apart, "--format", "csv", "--out", out / "t.csv"], "has no robot.acceleration_limits", out)
-    claimed = _edited(unit, out, lambda d: pulled_apart(d, limits=True), "claimed.json")
+    claimed = edited_plan(unit, out, lambda d: pulled_apart(d, limits=True), "claimed.json")
     exit_2(capfd, ["export", claimed, "--format", "csv", "--out", out / "t.csv"], "its samples break its joint limits", out)
 
     plan = load_plan(timed)
@@ -94,7 +81,7 @@ def test_01_export_refuses_samples_that_break_their_limits(plans, tmp_path, capf
     def shrunk(doc):
         doc["trajectory"]["time"] = [factor * t for t in doc["trajectory"]["time"]]
 
-    assert peak < 1 and main(["verify", str(_edited(timed, out, shrunk, "hidden.json"))]) == 1
+    assert peak < 1 and main(["verify", str(edited_plan(timed, out, shrunk, "hidden.json"))]) == 1
     exit_2(capfd, ["export", out / "hidden.json", "--format", "json", "--out", out / "t.json"], "largest ratio to the limit: velocity from the positions 1.", out)
     # the plan itself exports
     assert main(["export", str(timed), "--format", "csv", "--out", str(out / "t.csv")]) == 0
@@ -137,7 +124,7 @@ def test_03_a_tampered_tau_fails_verify_and_retime(plans, tmp_path, capfd):
     def longer(doc):
         doc["segments"][1]["tau"] *= 1.1
 
-    bad = _edited(timed, tmp_path, longer, "tau.json")
+    bad = edited_plan(timed, tmp_path, longer, "tau.json")
     capfd.readouterr()
     assert main(["verify", str(bad)]) == 1
     report = json.loads(capfd.readouterr().out)
@@ -159,7 +146,7 @@ def test_08_retime_has_a_sample_bound(plans, tmp_path, capfd):
         def huge(doc, tau=tau):
             doc["segments"][0]["tau"] = tau
 
-        bad = _edited(timed, tmp_path, huge, "huge.json")
+        bad = edited_plan(timed, tmp_path, huge, "huge.json")
         tic = time.perf_counter()
         exit_2(capfd, ["retime", bad, "--out", tmp_path / "again.json"], "segments[0].tau", tmp_path)
         assert time.perf_counter() - tic < 20
@@ -213,7 +200,7 @@ def test_15_retime_messages_name_the_limit_and_the_plan(plans, tmp_path, capfd):
     def unknown(doc):
         doc["segments"][0]["primitive"] = 999
 
-    bad = _edited(unit, tmp_path, unknown, "p999.json")
+    bad = edited_plan(unit, tmp_path, unknown, "p999.json")
     exit_2(capfd, ["retime", bad, "--out", tmp_path / "t.json"], f"{bad}: its records disagree with its samples: segments[0].primitive is 999", tmp_path)
 
 

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import PAPER_SCENARIO, ROOT, exit_2
+from conftest import PAPER_SCENARIO, ROOT, exit_2, signal_mid_map
 
 import hdc_pin
 from hdc_pin.cli import main
@@ -225,7 +225,8 @@ def test_local_map_writes_the_table_plans_and_pictures(tmp_path, reference, caps
             assert row["plan"] is None and row["stop"] == "max_evaluations"
     assert sorted(p.name for p in (out / "plans").iterdir()) == sorted(Path(r["plan"]).name for r in reached)
     assert (out / "map.png").stat().st_size > 10000 and (out / "map.html").stat().st_size > 10000
-    assert not [p for p in out.rglob(".*")], "temporary files left behind"
+    hidden = [p for p in out.rglob(".*")]  # the folder's lock file stays, empty (docs/formats.md)
+    assert hidden == [out / ".lock"] and (out / ".lock").stat().st_size == 0, f"temporary files left behind: {hidden}"
     capsys.readouterr()
     assert main(["reach", str(PAPER_SCENARIO), "--out", str(out), *GRID]) == 0  # finished: nothing planned again
     assert "9 goals (9 done before this run)" in capsys.readouterr().out
@@ -273,19 +274,8 @@ def test_interrupted_map_is_resumed(tmp_path, reference):
     """Ctrl-C (SIGINT) mid-map: exit 130, the finished goals kept; the same command then finishes the rest."""
     out = tmp_path / "map"
     command = [sys.executable, "-m", "hdc_pin.cli", "reach", str(PAPER_SCENARIO), "--out", str(out), *GRID, "--workers", "1"]
-    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=ROOT)
-    try:
-        deadline = time.monotonic() + WAIT
-        while time.monotonic() < deadline and len(list((out / "goals").glob("*.json"))) < 2:
-            assert process.poll() is None, process.communicate()
-            time.sleep(0.02)
-        process.send_signal(signal.SIGINT)
-        _, err = process.communicate(timeout=WAIT)
-    finally:
-        if process.poll() is None:
-            process.kill()
-            process.wait(timeout=10)
-    assert process.returncode == 130 and b"hdc-pin: interrupted" in err, err
+    returncode, err, _ = signal_mid_map(command, out, signal.SIGINT, WAIT)
+    assert returncode == 130 and b"hdc-pin: interrupted" in err, err
     finished = sorted(int(p.stem) for p in (out / "goals").glob("*.json"))
     assert 2 <= len(finished) < 9
     kept = _read_csv(out / "results.csv")

@@ -103,13 +103,7 @@ def recorded_acceleration_limits(plan: Plan) -> np.ndarray | None:
     Raises:
         PlanFileError: Not a list of one finite number > 0 per planned joint.
     """
-    raw = plan.data["robot"].get("acceleration_limits")
-    if raw is None:
-        return None
-    n = len(plan.joints)
-    if not (isinstance(raw, list) and len(raw) == n and all(_is_positive_number(v) for v in raw)):
-        raise PlanFileError(plan.path, f"robot.acceleration_limits must hold {n} finite numbers > 0 [rad/s^2]")
-    return np.array(raw, dtype=float)
+    return _per_joint_limits(plan, "acceleration_limits")
 
 
 def declared_acceleration_limits(plan: Plan) -> np.ndarray | None:
@@ -119,12 +113,17 @@ def declared_acceleration_limits(plan: Plan) -> np.ndarray | None:
     Raises:
         PlanFileError: Not a list of one finite number > 0 per planned joint.
     """
-    raw = plan.data["robot"].get("max_acceleration")
+    return _per_joint_limits(plan, "max_acceleration")
+
+
+def _per_joint_limits(plan: Plan, key: str) -> np.ndarray | None:
+    """``robot.<key>``: one finite number > 0 per planned joint [rad/s^2], or None when absent."""
+    raw = plan.data["robot"].get(key)
     if raw is None:
         return None
     n = len(plan.joints)
     if not (isinstance(raw, list) and len(raw) == n and all(_is_positive_number(v) for v in raw)):
-        raise PlanFileError(plan.path, f"robot.max_acceleration must hold {n} finite numbers > 0 [rad/s^2]")
+        raise PlanFileError(plan.path, f"robot.{key} must hold {n} finite numbers > 0 [rad/s^2]")
     return np.array(raw, dtype=float)
 
 
