@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 from conftest import PAPER_SCENARIO, PLANAR_URDF, scenario_variant
 
@@ -186,18 +187,22 @@ def test_bench_planner_rows(capsys):
 
 
 def test_bench_planner_sweep(capsys):
-    """bench planner --sweep: ten directions per distance, every plan verified, a reason for each miss."""
+    """bench planner --sweep: ten directions per distance, every plan verified, a reason for each miss; the
+    columns of --configs (the continuous optimum's arc, the time per stage), and --mode replaces the mode."""
     argv = ["bench", "planner", "--sweep", "--scenario", str(PAPER_SCENARIO), "--distances", "0.2", "--budget", "300", "--json"]
-    assert main(argv) == 0
+    assert main([*argv, "--mode", "slots"]) == 0
     out = json.loads(capsys.readouterr().out)
     goals, (summary,) = out["goals"], out["summary"]
     assert len(goals) == 10 and summary["goals"] == 10 and summary["reached"] == sum(g["reached"] for g in goals)
     assert all(abs(g["direction"][2]) == 0.0 for g in goals)  # the planar arm: directions in the x-y plane
     for g in goals:
-        assert g["evaluations"] <= 300
+        assert g["evaluations"] <= 300 and g["mode"] in ("slots", "none") and set(g["stages"]) <= {"slots"}
+        assert g["continuous_arc"] is None or g["continuous_arc"] > 0
         if g["reached"]:
             assert g["attitude_deviation"] <= 1e-8 and g["error"] <= 1e-3 and not g["reason"]
         else:
             assert g["reason"]
+    ratios = [g["arc"] / g["continuous_arc"] for g in goals if g["reached"] and g["continuous_arc"]]
+    assert ratios and summary["median_arc_ratio"] == pytest.approx(float(np.median(ratios)))
     assert main(["bench", "planner", "--sweep", "--distances", "0,1"]) == 2
     assert "--distances" in capsys.readouterr().err

@@ -31,10 +31,9 @@ from ..planner import plan
 from ..problem import Problem
 from ..robot import Bus, RobotSpec
 from ..scenario import load_task
-from ..search.optimal import optimizer_for
 from ..task import Goal, PlanningTask
 from . import SCENARIOS
-from .sweep import verified_row
+from .sweep import continuous_arc, fmt, summary_columns, verified_row
 
 #: The scenario arms of the benchmark (every spatial scenario).
 SCENARIO_ARMS = tuple(SCENARIOS / f"{name}_satellite.toml" for name in ("ur5", "panda", "kinova"))
@@ -129,16 +128,12 @@ def bench_configs(
                 goal = problem.with_goal(target)
                 result = plan(goal, seed=seed, options=options)
                 _, report = write_plan(goal, Path(folder) / f"{name}_{k}.json", result.primitives, result.durations)
-                continuous = result.continuous_arc
-                if continuous is None:  # the stage did not run: the optimiser alone, for the comparison
-                    path = optimizer_for(goal, options, options.optimal_intervals).solve(goal.start, goal.goal)
-                    continuous = path.arc if path.success else None
                 row = {
                     "arm": name,
                     "target": k,
                     "distance": float(np.linalg.norm(target - problem.rollout.ee_start_world)),
                     **verified_row(result, report, goal),
-                    "continuous_arc": continuous,
+                    "continuous_arc": continuous_arc(result, goal, options),
                     "stages": dict(result.stages),
                 }
                 if not math.isfinite(row["error"]):
@@ -150,28 +145,11 @@ def bench_configs(
 
 
 def summarize_configs(rows: list[dict]) -> list[dict]:
-    """Per arm: reached share, medians of arc, of arc against the continuous optimum, segments and time; worst figures."""
+    """Per arm: the target count and :func:`~hdc_pin.bench.sweep.summary_columns`."""
     out = []
     for arm in dict.fromkeys(r["arm"] for r in rows):
         group = [r for r in rows if r["arm"] == arm]
-        reached = [r for r in group if r["reached"]]
-        ratios = [r["arc"] / r["continuous_arc"] for r in reached if r["continuous_arc"]]
-        stages = sorted({s for r in group for s in r["stages"]})
-        out.append(
-            {
-                "arm": arm,
-                "targets": len(group),
-                "reached": len(reached),
-                "median_arc": float(np.median([r["arc"] for r in reached])) if reached else None,
-                "median_arc_ratio": float(np.median(ratios)) if ratios else None,
-                "max_arc_ratio": float(np.max(ratios)) if ratios else None,
-                "median_segments": float(np.median([r["segments"] for r in reached])) if reached else None,
-                "median_wall_time": float(np.median([r["wall_time"] for r in group])),
-                "median_stage_time": {s: float(np.median([r["stages"].get(s, 0.0) for r in group])) for s in stages},
-                "max_attitude_deviation": max((r["attitude_deviation"] or math.inf) for r in reached) if reached else None,
-                "min_clearance": min((r["collision_distance_min"] for r in reached if r["collision_distance_min"] is not None), default=None),
-            }
-        )
+        out.append({"arm": arm, "targets": len(group), **summary_columns(group)})
     return out
 
 
@@ -182,10 +160,6 @@ def format_configs_table(summary: list[dict]) -> str:
         f"{'attitude':>9s} {'clear m':>8s}  stages (median s)"
     )
     lines = [header, "-" * len(header)]
-
-    def fmt(value, spec):
-        return "-" if value is None else format(value, spec)
-
     for r in summary:
         stages = ", ".join(f"{k} {v:.2f}" for k, v in r["median_stage_time"].items())
         lines.append(

@@ -46,8 +46,8 @@ def add_parsers(bench) -> None:
     b.add_argument("--configs", type=int, metavar="N", help="random-configuration targets instead: N per arm, each plan verified")
     b.add_argument("--spread", type=float, default=0.5, help="--configs: configurations within +-SPREAD rad of the start")
     b.add_argument("--extra-arms", action="store_true", help="--configs: add example-robot-data arms no scenario names")
-    b.add_argument("--mode", choices=("auto", "slots", "long", "optimal"), help="--configs: replaces planner.mode")
-    b.add_argument("--max-time", type=float, help="--configs: replaces planner.max_time [s]")
+    b.add_argument("--mode", choices=("auto", "slots", "long", "optimal"), help="--configs and --sweep: replaces planner.mode")
+    b.add_argument("--max-time", type=float, help="--configs and --sweep: replaces planner.max_time [s]")
     b.set_defaults(run=run_bench_planner)
 
 
@@ -86,7 +86,7 @@ def run_bench_planner(args: argparse.Namespace) -> int:
         distances = parse_numbers("--distances", args.distances, "comma-separated distances in metres", positive=True)
         rows = []
         for scenario in scenarios:
-            rows += bench_sweep(scenario, distances=distances, budget=args.budget, progress=_progress)
+            rows += bench_sweep(scenario, distances=distances, budget=args.budget, progress=_progress, changes=_changes(args))
         summary = summarize_sweep(rows)
         print(json.dumps({"goals": rows, "summary": summary}, indent=2) if args.json else format_sweep_table(summary))
         return 0
@@ -106,6 +106,11 @@ def run_bench_planner(args: argparse.Namespace) -> int:
     return 0
 
 
+def _changes(args: argparse.Namespace) -> dict:
+    """The planner options ``--mode`` and ``--max-time`` replace."""
+    return {k: v for k, v in (("mode", args.mode), ("max_time", args.max_time)) if v is not None}
+
+
 def _run_configs(args: argparse.Namespace, scenarios: list) -> int:
     """``bench planner --configs N``: random-configuration targets per arm."""
     from ..bench.configs import SCENARIO_ARMS, arm_problems, bench_configs, format_configs_table, summarize_configs
@@ -114,8 +119,7 @@ def _run_configs(args: argparse.Namespace, scenarios: list) -> int:
     check_count("--configs", args.configs, 1)
     check_positive("--spread", args.spread)
     arms = arm_problems(scenarios or SCENARIO_ARMS, include_extra=args.extra_arms)
-    changes = {k: v for k, v in (("mode", args.mode), ("max_time", args.max_time)) if v is not None}
-    rows = bench_configs(args.configs, spread=args.spread, budget=args.budget, arms=arms, progress=_progress, changes=changes)
+    rows = bench_configs(args.configs, spread=args.spread, budget=args.budget, arms=arms, progress=_progress, changes=_changes(args))
     summary = summarize_configs(rows)
     print(json.dumps({"goals": rows, "summary": summary}, indent=2) if args.json else format_configs_table(summary))
     return 0
