@@ -143,9 +143,61 @@ def test_tracking_follows_the_path_increments_not_its_knots(ur5):
     from hdc_pin.search.optimal import optimizer_for, solve_clear
 
     goal = ur5.with_goal(random_configuration_targets(ur5, 4, spread=0.5, seed=0)[3])
-    path, close = solve_clear(goal, optimizer_for(goal, goal.task.planner, 16))
+    path, _, close = solve_clear(goal, optimizer_for(goal, goal.task.planner, 16))
     assert path.success and not close
     tracked = track_path(goal, path.dense(2))
     assert tracked.deviation < 0.1
     assert sum(s.duration for s in tracked.segments) <= 1.5 * path.arc
     assert np.linalg.norm(tracked.end.ee_world - goal.goal) < 0.01  # the polish closes the rest
+
+
+def test_receding_realisation_ends_near_the_goal_where_one_tracking_strays(ur5):
+    """UR5 random target 1: one tracking of the optimised path strays 2 rad and ends 0.42 m off (it gives
+    up); followed in 4 stretches, re-optimised from where the primitives got, it ends within 3 cm
+    (measured 2.5 cm; the polish closes the rest)."""
+    from hdc_pin.bench.configs import random_configuration_targets
+    from hdc_pin.search.optimal import optimizer_for, solve_clear
+    from hdc_pin.search.replan import follow_replanning
+
+    goal = ur5.with_goal(random_configuration_targets(ur5, 4, spread=0.5, seed=0)[1])
+    optimizer = optimizer_for(goal, goal.task.planner, 16)
+    path, held, _ = solve_clear(goal, optimizer)
+    assert path.success
+    max_arc = 3 * path.arc + 1
+    once = track_path(goal, path.dense(2), max_arc=max_arc)
+
+    def resolve(phi, guess):
+        renewed = solve_clear(goal, optimizer, start=phi, guess=guess, held=held)[0]
+        assert renewed.success
+        np.testing.assert_allclose(renewed.joints[0], phi)
+        return renewed.dense(2)
+
+    receding = follow_replanning(goal, path.dense(2), resolve, stretches=4, max_arc=max_arc)
+    missed_once = np.linalg.norm(once.end.ee_world - goal.goal)
+    missed = np.linalg.norm(receding.end.ee_world - goal.goal)
+    assert not receding.gave_up and missed < 0.03 and missed < 0.2 * missed_once, (missed, missed_once)
+    assert replay_plan_of(goal, receding.segments) <= 1e-8
+
+
+def replay_plan_of(problem, segments) -> float:
+    """verify's attitude deviation of a sequence written as a plan file [rad]."""
+    import tempfile
+    from pathlib import Path
+
+    with tempfile.TemporaryDirectory() as tmp:
+        _, report = hdc_pin.write_plan(problem, Path(tmp) / "p.json", [s.primitive for s in segments], [s.duration for s in segments])
+    return report["attitude_deviation_max"]
+
+
+def test_sensitivity_columns_from_a_first_segment(ur5):
+    """The polish's window: the columns from ``first`` on are the full Jacobian's, the earlier ones zero."""
+    from hdc_pin.rollout import Segment
+    from hdc_pin.search.track import _Sensitivity
+
+    codes, x = [1, -4, 7, 2, -9, 3], np.array([0.2, 0.1, 0.3, 0.15, 0.1, 0.2])
+    sensitivity = _Sensitivity(ur5, 1e-7)
+    full, tail = sensitivity(codes, x), sensitivity(codes, x, first=3)
+    np.testing.assert_array_equal(tail[:, 3:], full[:, 3:])
+    assert not tail[:, :3].any() and np.abs(full[:, :3]).max() > 1e-3
+    moved = ur5.rollout.end_state([Segment(c, t + (1e-6 if k == 4 else 0.0)) for k, (c, t) in enumerate(zip(codes, x))]).ee_world
+    np.testing.assert_allclose((moved - ur5.rollout.end_state([Segment(c, t) for c, t in zip(codes, x)]).ee_world) / 1e-6, full[:, 4], atol=1e-4)

@@ -180,6 +180,12 @@ class HermiteOptimizer:
         self.solver = ca.nlpsol("hermite", "ipopt", nlp, opts)
         self.build_time = time.perf_counter() - t0
 
+    def com(self, phi: np.ndarray) -> np.ndarray:
+        """The centre of mass in the base frame at joints ``phi`` (n,) [m] (the goal a solve from
+        ``phi`` takes is in the base frame there: with the attitude held, the world goal shifted by
+        ``com(phi) - com(start)``)."""
+        return np.asarray(self._f_c(np.asarray(phi, dtype=float))).ravel()
+
     @property
     def has_clearance(self) -> bool:
         """The NLP carries clearance rows (:meth:`solve`'s ``active_pairs`` choose which hold)."""

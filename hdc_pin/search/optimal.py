@@ -4,11 +4,13 @@
    IPOPT): the joint path of least energy whose rates are reactionless at
    every collocation point, end effector at the goal, joints within the
    limits. Built once per arm and settings in a process (:data:`CACHE_SIZE`).
-2. **Realise** (:func:`hdc_pin.search.track.track_path`): the path followed by
-   single primitives, each step a symmetric composition of the least-arc
-   split of the path's displacement.
-3. **Polish** (:func:`hdc_pin.search.track.polish_sequence`): every duration
-   moved to the goal, then the arc shortened at the goal.
+2. **Realise** (:func:`hdc_pin.search.replan.follow_replanning` over
+   :func:`hdc_pin.search.track.track_path`): the path followed by single
+   primitives, each step a symmetric composition of the least-arc split of
+   the path's increment, in :data:`STRETCHES` stretches, the optimiser
+   solving again from where the primitives got before each stretch.
+3. **Polish** (:func:`hdc_pin.search.track.polish_sequence`): the durations
+   moved to the goal (the last ones first), then the arc shortened there.
 
 The plan is then checked as any other, at the task's own rollout, from the
 start: goal within the target, joint-limit margin, collisions
@@ -34,6 +36,7 @@ too close.
 from __future__ import annotations
 
 import time
+from collections.abc import Collection
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -42,10 +45,13 @@ from ..options import PlannerOptions
 from ..problem import Problem
 from ..rollout import Segment
 from .context import SearchContext, point_key
-from .track import polish_sequence, track_path
+from .replan import follow_replanning
+from .track import polish_sequence
 
 #: Cubic samples per optimiser interval given to the tracking as knots.
 KNOTS_PER_INTERVAL = 2
+#: Stretches of the receding realisation (:mod:`hdc_pin.search.replan`): re-solves = stretches - 1.
+STRETCHES = 4
 #: The tracking gives up past this many times the optimised path's arc (plus 1 rad).
 MAX_ARC_RATIO = 3.0
 #: Clearance the optimiser keeps beyond the collision margin [m]: the realised path strays from it.
@@ -130,22 +136,29 @@ def colliding_pairs(problem: Problem, joints: np.ndarray) -> set[int]:
     return found
 
 
-def solve_clear(problem: Problem, optimizer) -> tuple[object, set[int]]:
+def solve_clear(
+    problem: Problem, optimizer, start: np.ndarray | None = None, guess=None, held: Collection[int] = ()
+) -> tuple[object, set[int], set[int]]:
     """The optimiser's path to the goal, re-solved with the clearance of the pairs it brings too close
-    held (module docstring); returns the last path and the pairs still too close along it."""
-    path = optimizer.solve(problem.start, problem.goal, active_pairs=())
+    held (module docstring), from the problem's start or from the joints ``start`` (the goal then
+    taken in the base frame there, :meth:`HermiteOptimizer.com`), from ``guess`` (None: the straight
+    line to an IK solution), with the pairs ``held`` held from the first solve. Returns the last
+    path, the pairs held and the pairs still too close along it."""
+    phi0 = problem.start if start is None else np.asarray(start, dtype=float)
+    goal = problem.goal if start is None else problem.goal + optimizer.com(phi0) - optimizer.com(problem.start)
+    held = set(held)
+    path = optimizer.solve(phi0, goal, guess=guess, active_pairs=held)
     if not optimizer.has_clearance:
-        return path, set()
-    active: set[int] = set()
+        return path, held, set()
     for _ in range(CLEARANCE_ROUNDS):
         if not path.success:
             break
         close = colliding_pairs(problem, path.dense(CLEARANCE_SAMPLES))
-        if not close or close <= active:
-            return path, close
-        active |= close
-        path = optimizer.solve(problem.start, problem.goal, guess=path, active_pairs=active)
-    return path, colliding_pairs(problem, path.dense(CLEARANCE_SAMPLES)) if path.success else set()
+        if not close or close <= held:
+            return path, held, close
+        held |= close
+        path = optimizer.solve(phi0, goal, guess=path, active_pairs=held)
+    return path, held, colliding_pairs(problem, path.dense(CLEARANCE_SAMPLES)) if path.success else set()
 
 
 def plan_optimal(ctx: SearchContext, deadline: float | None = None) -> OptimalOutcome:
@@ -161,7 +174,7 @@ def plan_optimal(ctx: SearchContext, deadline: float | None = None) -> OptimalOu
         outcome.intervals = intervals
         t0 = time.perf_counter()
         optimizer = optimizer_for(problem, options, intervals)
-        path, still_close = solve_clear(problem, optimizer)
+        path, held, still_close = solve_clear(problem, optimizer)
         t1 = time.perf_counter()
         stages["optimiser"] = stages.get("optimiser", 0.0) + (t1 - t0)
         if not path.success:
@@ -169,7 +182,14 @@ def plan_optimal(ctx: SearchContext, deadline: float | None = None) -> OptimalOu
             intervals *= 2
             continue
         outcome.continuous_arc = path.arc
-        tracked = track_path(problem, path.dense(KNOTS_PER_INTERVAL), max_arc=MAX_ARC_RATIO * path.arc + 1.0)
+        def resolve(phi: np.ndarray, guess: np.ndarray) -> np.ndarray | None:
+            if deadline is not None and time.perf_counter() > deadline:
+                return None
+            renewed = solve_clear(problem, optimizer, start=phi, guess=guess, held=held)[0]
+            return renewed.dense(KNOTS_PER_INTERVAL) if renewed.success else None
+
+        knots = path.dense(KNOTS_PER_INTERVAL)
+        tracked = follow_replanning(problem, knots, resolve, stretches=STRETCHES, max_arc=MAX_ARC_RATIO * path.arc + 1.0)
         t2 = time.perf_counter()
         stages["realisation"] = stages.get("realisation", 0.0) + (t2 - t1)
         if tracked.gave_up:

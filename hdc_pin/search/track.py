@@ -125,6 +125,8 @@ def symmetric_steps(codes: Sequence[int], durations: np.ndarray) -> list[Segment
 TUBE = 0.01
 #: Most halvings of one step of the path.
 MAX_HALVINGS = 6
+#: Durations (the last ones) the polish moves first (:func:`polish_sequence`).
+POLISH_WINDOW = 64
 
 
 def _step(
@@ -158,9 +160,15 @@ def in_span(problem: Problem, phi: np.ndarray, codes: Sequence[int], offset: np.
 
 
 def track_path(
-    problem: Problem, knots: np.ndarray, codes: Sequence[int] | None = None, tube: float = TUBE, max_arc: float = math.inf
+    problem: Problem,
+    knots: np.ndarray,
+    codes: Sequence[int] | None = None,
+    tube: float = TUBE,
+    max_arc: float = math.inf,
+    start: np.ndarray | None = None,
 ) -> Tracked:
-    """Follow the joint path through ``knots`` (K+1, n) from the problem's start with single primitives.
+    """Follow the joint path through ``knots`` (K+1, n) from the problem's start (or from the joints
+    ``start``, ``knots[0]``) with single primitives.
 
     Each step towards the next knot is a symmetric composition of the
     primitives of its least-arc split (:func:`split_step`,
@@ -179,12 +187,14 @@ def track_path(
         tube: Largest splitting error of one step [rad] before it is halved.
         max_arc: Give up once the steps taken add up to more arc than this [rad]
             (a path the primitives cannot follow costs far more arc than its own).
+        start: Joints to start from (default: the problem's start); ``end`` is then rolled
+            out from there.
 
     Returns:
         The sequence, its end and how far the tracking strayed from the knots.
     """
     codes = [c for c in (codes if codes is not None else problem.allowed_primitives) if c != 0]
-    phi = np.array(problem.start, dtype=float)
+    phi = np.array(problem.start if start is None else start, dtype=float)
     anchor = phi.copy()  # the path's point the tracking stands for
     sequence: list[Segment] = []
     deviation = spent = 0.0
@@ -211,7 +221,7 @@ def track_path(
         if spent > max_arc:
             gave_up = True
             break
-    end = problem.rollout.end_state(sequence) if sequence else problem.rollout.end_state([Segment(0, 0.0)])
+    end = problem.rollout.end_state(sequence or [Segment(0, 0.0)], start=start)
     return Tracked(tuple(sequence), end, deviation, singular, gave_up)
 
 
@@ -249,7 +259,8 @@ class _Sensitivity:
     def __init__(self, problem: Problem, eps: float) -> None:
         self.problem, self.eps, self.rollouts = problem, eps, 0
 
-    def __call__(self, codes: Sequence[int], x: np.ndarray) -> np.ndarray | None:
+    def __call__(self, codes: Sequence[int], x: np.ndarray, first: int = 0) -> np.ndarray | None:
+        """(3, M) columns ``first`` .. ``M - 1`` (the earlier ones zero), or None at a singular primitive."""
         rollout, eps = self.problem.rollout, self.eps
         seq = _sequence(codes, x)
         states = [np.array(self.problem.start, dtype=float)]
@@ -265,7 +276,7 @@ class _Sensitivity:
         try:
             for a in range(len(seq) - 1, -1, -1):
                 J[:, a] = S @ rollout.joint_rate(states[a + 1], codes[a])
-                if a == 0:
+                if a <= first:
                     break
                 Phi = np.empty((n, n))
                 for i in range(n):
@@ -295,7 +306,13 @@ def polish_sequence(
     signed durations ``x``: ``dx = -J^T (J J^T)^-1 r`` (the minimum-norm step:
     the path moves as little as it must), halved until the residual falls;
     a step may not bring the path closer to the joint limits than
-    ``limit_margin`` (or than it already is, if it is closer). Once
+    ``limit_margin`` (or than it already is, if it is closer). The step moves
+    only the last :data:`POLISH_WINDOW` durations at first, and a window 4
+    times longer (up to all) when no halving of it lowers the residual: on
+    long sequences the end effector is far from linear in the early
+    durations (measured on a 647-segment UR5 realisation 1.2 mm short: the
+    full step made the error 22 mm, 1/16 of it still 1.15 mm; the last 60
+    durations closed it in 2 steps). Once
     ``|r| <= target``, ``arc_iterations`` steps ``dx = -alpha P sign(x) - J^T (J J^T)^-1 r``
     (``P`` the projection on the null space of ``J``) shorten the joint arc
     ``sum |x_a|`` while holding the goal; one is kept only if it lowers the
@@ -325,14 +342,15 @@ def polish_sequence(
         return float(np.linalg.norm(end.ee_world - problem.goal))
 
     end = roll(x)
+    window = min(len(x), POLISH_WINDOW)
     for _ in range(iterations):
         r = end.ee_world - problem.goal
         if float(np.linalg.norm(r)) <= target:
             break
-        J = jacobian(codes, x)
+        J = jacobian(codes, x, first=len(x) - window)
         if J is None:
             break
-        step = -J.T @ np.linalg.solve(J @ J.T + 1e-12 * np.eye(3), r)
+        step = -J.T @ np.linalg.solve(J @ J.T + 1e-12 * np.eye(3), r)  # zero outside the window
         floor = min(limit_margin, end.margin)
         for scale in (1.0, 0.5, 0.25, 0.125, 0.0625):
             trial = x + scale * step
@@ -341,7 +359,9 @@ def polish_sequence(
                 x, end = trial, trial_end
                 break
         else:
-            break
+            if window == len(x):
+                break
+            window = min(len(x), 4 * window)
     if error(end) <= target and end.margin >= limit_margin:
         alpha = 0.05 * float(np.sum(np.abs(x))) / max(len(x), 1)
         for _ in range(arc_iterations):
