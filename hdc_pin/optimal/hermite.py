@@ -204,7 +204,7 @@ class HermiteOptimizer:
         """
         n, N = self.arm.n, self.intervals
         start = np.asarray(start, dtype=float)
-        c0 = np.asarray(self._f_c(start)).ravel()
+        c0 = self.com(start)
         target = np.asarray(goal, dtype=float) - c0
         if isinstance(guess, HermitePath) and guess.joints.shape == (N + 1, n):  # a previous solution, as it was
             path, rates = np.clip(guess.joints, self.lower, self.upper), np.clip(guess.rates, -N * self.max_chord, N * self.max_chord)

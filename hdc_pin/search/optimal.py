@@ -215,7 +215,7 @@ def plan_optimal(ctx: SearchContext, deadline: float | None = None) -> OptimalOu
             pair = e.first_collision[1].pair
             outcome.reason = f"the optimised path comes closer than the collision margin between {pair[0]} and {pair[1]}"
             if still_close:
-                outcome.reason += f" ({len(still_close)} pairs still too close after {CLEARANCE_ROUNDS} clearance re-solves)"
+                outcome.reason += f" ({len(still_close)} pairs too close along the optimiser's last path)"
         elif e.singular is not None:
             outcome.reason = f"the realised path meets a singular configuration of primitive {abs(e.singular)}"
         elif e.margin < options.limit_margin:

@@ -42,7 +42,7 @@ def follow_replanning(
     bounds the whole sequence's arc, as in :func:`~hdc_pin.search.track.track_path`."""
     phi = np.array(problem.start, dtype=float)
     sequence: list[Segment] = []
-    deviation, singular = 0.0, None
+    deviation, singular, gave_up = 0.0, None, False
     for stretch in range(stretches):
         if stretch > 0:
             renewed = resolve(phi, knots)
@@ -52,9 +52,7 @@ def follow_replanning(
         part = track_path(problem, knots[: count + 1], max_arc=max_arc - arc_of(sequence), start=phi)
         append_segments(sequence, part.segments)
         deviation, singular = max(deviation, part.deviation), singular or part.singular
-        if part.gave_up:
-            return Tracked(tuple(sequence), problem.rollout.end_state(sequence or [Segment(0, 0.0)]), deviation, singular, True)
-        phi, knots = part.end.joints, knots[count:]
-        if len(knots) < 2:
+        phi, knots, gave_up = part.end.joints, knots[count:], part.gave_up
+        if gave_up or len(knots) < 2:
             break
-    return Tracked(tuple(sequence), problem.rollout.end_state(sequence or [Segment(0, 0.0)]), deviation, singular, False)
+    return Tracked(tuple(sequence), problem.rollout.end_state(sequence or [Segment(0, 0.0)]), deviation, singular, gave_up)
