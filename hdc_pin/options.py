@@ -30,6 +30,8 @@ RATE_MODES = ("unit", "paper")
 TIME_SCALINGS = ("constant", "smooth", "limits")
 DIRECTIONS = ("both", "positive")
 PLANNER_MODES = ("auto", "slots", "long", "optimal")
+#: ``planner.kind``: a sequence of primitives (the paper's) or one continuous path (all joints at once).
+PLAN_KINDS = ("primitives", "continuous")
 #: Upper bound of the angle options of the long mode and of ``planner.limit_margin`` [rad]
 #: (a step or a zone wider than half a turn means nothing, and 1e300 overflows the steering).
 MAX_ANGLE_OPTION = math.pi
@@ -334,6 +336,10 @@ class PlannerOptions(_Options):
         optimal_clearance: Collision clearance as constraints of the optimiser (a sphere cover,
             :mod:`hdc_pin.optimal.clearance`), held for the pairs the unconstrained path brings
             too close, activated in rounds (:mod:`hdc_pin.search.optimal`); false: none.
+        kind: ``"primitives"``: the plan is a sequence of primitives (the paper's; ``mode`` chooses
+            how it is found); ``"continuous"``: the optimised path itself, every joint moving at
+            once in the reaction null space, closed exactly reactionless to the integrator's
+            accuracy (:mod:`hdc_pin.search.continuous`; ``mode`` is not used).
         search_rollout: ``"fast"``: the slot search rolls out at the fast fidelity
             (:mod:`hdc_pin.rollout.fidelity`) and the answer again at the task's own
             (``"fine"``), polished there if it misses; ``"fine"``: the search uses the task's own.
@@ -343,6 +349,7 @@ class PlannerOptions(_Options):
     max_evaluations: int = option(20000, "planner.max_evaluations", integer(minimum=1))
     max_time: float | None = option(None, "planner.max_time", optional(number(positive=True)))
     mode: str = option("auto", "planner.mode", choice(*PLANNER_MODES))
+    kind: str = option("primitives", "planner.kind", choice(*PLAN_KINDS))
     stall_evaluations: int = option(1500, "planner.stall_evaluations", integer(minimum=1))
     long_from_slots: bool = option(True, "planner.long_from_slots", boolean)
     target_fraction: float = option(0.5, "planner.target_fraction", number(positive=True, at_most=1.0))

@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .exceptions import BudgetSpent, SingularPrimitive
+from .exceptions import BudgetSpent, OptionError, SingularPrimitive
 from .mads import MadsOptions, MadsProgress, MadsResult, SearchState, minimize
 from .model import reach_bound
 from .options import PlannerOptions
@@ -43,6 +43,7 @@ from .search import Counts, Ledger, SearchContext, SearchIdea, build_ideas
 from .search.compress import compress
 from .search.context import Point, point_key
 from .search.neighbourhood import neighbours
+from .search.continuous import ContinuousOutcome, plan_continuous
 from .search.optimal import OptimalOutcome, plan_optimal
 from .search.polish import polish
 from .search.steer import NO_WAYPOINT, Steering, arc_of
@@ -85,7 +86,10 @@ class PlanResult:
             where the optimal stage ran and the optimiser converged (else None).
         stages: Wall time of each stage that ran [s]: ``slots``, ``optimiser``, ``realisation``,
             ``polish``, ``steering``.
-        optimal_reason: Why the optimal stage missed, where it ran and missed.
+        optimal_reason: Why the optimal stage missed, where it ran and missed (and the continuous stage).
+        continuous: ``planner.kind = "continuous"``: the closed path's samples
+            (:class:`hdc_pin.optimal.realise.JointPath`) the plan file holds, or None (the plan is ``(P, T)``).
+        closure: ``planner.kind = "continuous"``: how closely the path was closed (gap, end-effector error).
     """
 
     reached: bool
@@ -114,6 +118,8 @@ class PlanResult:
     continuous_arc: float | None = None
     stages: dict = field(default_factory=dict)
     optimal_reason: str | None = None
+    continuous: object | None = None
+    closure: dict = field(default_factory=dict)
 
     def result_block(self, reason: str | None = None, **extra) -> dict:
         """The planner's entries of a plan file's ``result`` block (docs/formats.md, "result").
@@ -138,6 +144,7 @@ class PlanResult:
             **({"continuous_arc": self.continuous_arc} if self.continuous_arc is not None else {}),
             **({"stages": self.stages} if self.stages else {}),
             **({"optimal_reason": self.optimal_reason} if self.optimal_reason else {}),
+            **({"closure": self.closure} if self.closure else {}),
             **({"reason": reason} if reason else {}),
             **extra,
         }
@@ -230,6 +237,8 @@ def plan(
         options = options.replace(seed=seed)
     if max_evaluations is not None:
         options = options.replace(max_evaluations=max_evaluations)
+    if options.kind == "continuous" and problem.task.rollout.time_scaling == "limits":
+        raise OptionError("planner.kind", 'a continuous plan cannot be timed under limits (planner.time_scaling = "limits" times primitive segments)')
     ctx = SearchContext(problem, options, Ledger(options.max_evaluations), progress)
     deadline = None if options.max_time is None else ctx.start_time + options.max_time
     c0 = tuple(problem.initial_primitives)
@@ -238,7 +247,10 @@ def plan(
     if distance > reach_bound(problem.arm):
         # Provably out of reach from the fixed CoM: report the initial guess at once.
         ctx.evaluate(c0, x0)  # the result names the planner asked for (auto would have started with slots)
-        return _result(ctx, None, c0, x0, stop="unreachable", mode=options.mode if options.mode in ("long", "optimal") else "slots")
+        named = "continuous" if options.kind == "continuous" else options.mode if options.mode in ("long", "optimal") else "slots"
+        return _result(ctx, None, c0, x0, stop="unreachable", mode=named)
+    if options.kind == "continuous":
+        return _continuous_result(ctx, plan_continuous(ctx, deadline))
     prefix: tuple[Segment, ...] = ()
     slots = None
     stages: dict[str, float] = {}
@@ -284,6 +296,34 @@ def _optimal_result(ctx: SearchContext, optimal: OptimalOutcome, stages: dict) -
     stop = "target_reached" if optimal.reached else "optimal_missed"
     extras = {"continuous_arc": optimal.continuous_arc, "stages": stages, "optimal_reason": optimal.reason or None}
     return _result(ctx, None, c, x, stop, mode="optimal", extras=extras)
+
+
+def _continuous_result(ctx: SearchContext, outcome: ContinuousOutcome) -> PlanResult:
+    """The plan of the continuous stage: its closed path, or a stay where it has none."""
+    counts = ctx.ledger.counts()
+    return PlanResult(
+        reached=outcome.reached,
+        status="reached" if outcome.reached else "not_reached",
+        stop="target_reached" if outcome.reached else "continuous_missed",
+        error=outcome.error,
+        violation=max(0.0, -outcome.margin),
+        margin=outcome.margin,
+        primitives=(0,),
+        durations=(0.0,),
+        evaluations=counts.evaluations,
+        wall_time=ctx.elapsed,
+        seed=ctx.options.seed,
+        history=(),
+        counts=counts.as_dict(),
+        ledger=counts,
+        mode="continuous",
+        arc=outcome.arc,
+        continuous_arc=outcome.continuous_arc,
+        stages=outcome.stages,
+        optimal_reason=outcome.reason or None,
+        continuous=outcome.path,
+        closure=outcome.closure,
+    )
 
 
 def _plan_slots(ctx: SearchContext, c0: tuple, x0: np.ndarray, deadline: float | None, stall: bool) -> PlanResult:
@@ -478,8 +518,8 @@ def explain(result: PlanResult, problem: Problem) -> str:
             f"the goal is {distance:.3f} m from the system's fixed centre of mass, farther than the arm can reach "
             f"({reach_bound(problem.arm):.3f} m)"
         )
-    if result.mode == "optimal":
-        return f"optimal stage: {result.optimal_reason or 'the realised path misses the goal'}"
+    if result.mode in ("optimal", "continuous"):
+        return f"{result.mode} stage: {result.optimal_reason or 'the realised path misses the goal'}"
     why = _explain_search(result, problem)
     return f"{why}; optimal stage: {result.optimal_reason}" if result.optimal_reason else why
 

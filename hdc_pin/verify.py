@@ -345,7 +345,7 @@ def segment_mismatches(plan: Plan, arm: FloatingArm) -> list[str]:
         if moved:
             what = f"primitive {p} ({', '.join(primitives[p - 1].names)})" if p else "a stay (primitive 0)"
             out.append(f"segments[{k}] is {what}, but joint {moved[0]!r} moves in its samples")
-    if not plan.segments and moves.any():
+    if not plan.segments and plan.kind != "continuous" and moves.any():
         out.append("the plan has no segments, but its joints move")
     return out + tau_mismatches(plan, arm)
 

@@ -127,7 +127,7 @@ def bench_configs(
             for k, target in enumerate(random_configuration_targets(problem, count, spread, seed)):
                 goal = problem.with_goal(target)
                 result = plan(goal, seed=seed, options=options)
-                _, report = write_plan(goal, Path(folder) / f"{name}_{k}.json", result.primitives, result.durations)
+                _, report = write_plan(goal, Path(folder) / f"{name}_{k}.json", result.primitives, result.durations, continuous=result.continuous)
                 row = {
                     "arm": name,
                     "target": k,

@@ -119,7 +119,7 @@ def bench_sweep(
             for k, direction in enumerate(sweep_directions(problem)):
                 goal = problem.with_goal(start + distance * direction)
                 result = plan(goal, seed=seed, options=options)
-                _, report = write_plan(goal, Path(folder) / f"plan_{k}.json", result.primitives, result.durations)
+                _, report = write_plan(goal, Path(folder) / f"plan_{k}.json", result.primitives, result.durations, continuous=result.continuous)
                 row = {
                     "scenario": scenario.stem,
                     "distance": distance,

@@ -24,6 +24,12 @@ def add_parsers(sub) -> None:
         help="planner: slots (MADS over planner.segments slots), long (long-horizon steering), optimal (trajectory "
         "optimiser, realised with primitives), auto (slots, then the optimiser, then steering); default: the scenario's planner.mode",
     )
+    p.add_argument(
+        "--kind",
+        choices=("primitives", "continuous"),
+        help="primitives (the paper's: a sequence of primitives), continuous (the optimised path, every joint moving "
+        "at once in the reaction null space; goes beyond the paper); default: the scenario's planner.kind",
+    )
     p.add_argument("--max-time", type=float, help="wall-time limit of the planner [s] (default: the scenario's planner.max_time)")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
     p.set_defaults(run=run_plan)
@@ -54,6 +60,8 @@ def run_plan(args: argparse.Namespace) -> int:
     options = problem.task.planner
     if args.mode is not None:
         options = options.replace(mode=args.mode)
+    if args.kind is not None:
+        options = options.replace(kind=args.kind)
     if args.max_time is not None:
         options = options.replace(max_time=args.max_time)  # checked: OptionError names planner.max_time
     check_plan_outputs(problem, args.out)  # before planning: a bad --out costs nothing
@@ -61,7 +69,9 @@ def run_plan(args: argparse.Namespace) -> int:
     progress = terminal_progress() if show and sys.stderr.isatty() else None
     result = plan(problem, seed=args.seed, max_evaluations=args.max_evaluations, options=options, progress=progress)
     why = explain(result, problem)
-    doc, _ = write_plan(problem, args.out, result.primitives, result.durations, result=result.result_block(reason=why))
+    doc, _ = write_plan(
+        problem, args.out, result.primitives, result.durations, result=result.result_block(reason=why), continuous=result.continuous
+    )
     status = doc["result"]["status"]
     if show:
         active = [(p, t) for p, t in zip(result.primitives, result.durations) if p != 0 and t > 0]
@@ -71,7 +81,11 @@ def run_plan(args: argparse.Namespace) -> int:
             f"{figure(doc['result']['attitude_deviation_max'])} rad, {result.evaluations} evaluations, "
             f"{result.wall_time:.2f} s (stop: {result.stop})"
         )
-        print(f"{result.mode} plan: {result.segment_count} segments, joint arc {result.arc:.2f} rad", end="")
+        if result.mode == "continuous":
+            samples = 0 if result.continuous is None else len(result.continuous.time)
+            print(f"continuous plan: {samples} samples, joint arc {result.arc:.2f} rad", end="")
+        else:
+            print(f"{result.mode} plan: {result.segment_count} segments, joint arc {result.arc:.2f} rad", end="")
         if result.compression:
             c = result.compression
             print(f" (before shortening: {c['segments_before']} segments, {c['arc_before']:.2f} rad)", end="")
@@ -85,7 +99,7 @@ def run_plan(args: argparse.Namespace) -> int:
             )
         if why:
             print(f"why: {why}")
-        if len(active) <= 40:
+        if active and len(active) <= 40:
             print("P:T = " + ",".join(f"{p}:{t:.4f}" for p, t in active))
         print(f"wrote {args.out}")
     return 0 if status == "reached" else 1

@@ -40,7 +40,7 @@ from ..exceptions import OptionError
 from ..model import FloatingArm
 from .clearance import ClearanceRows
 from .collocation import resample_path
-from .ik import solve_ik
+from .ik import solve_ik_starts
 from .symbolic import SymbolicArm, symbolic_arm
 
 #: A solution counts only if its end effector is this close to the goal [m].
@@ -85,6 +85,11 @@ class HermitePath:
     def dense(self, per_interval: int = 4) -> np.ndarray:
         """The cubic path at ``per_interval`` points per interval ((N per_interval + 1, n))."""
         return hermite_dense(self.joints, self.rates, per_interval)
+
+    @property
+    def times(self) -> np.ndarray:
+        """(N+1,) the knot times of the unit duration [s]."""
+        return np.linspace(0.0, 1.0, len(self.joints))
 
 
 def hermite_dense(joints: np.ndarray, rates: np.ndarray, per_interval: int) -> np.ndarray:
@@ -211,7 +216,7 @@ class HermiteOptimizer:
             path[0] = start
         else:
             if guess is None:
-                end, _ = solve_ik(self.chain, target, start, self.lower, self.upper)
+                end, _ = solve_ik_starts(self.chain, target, start, self.lower, self.upper)
                 path = start + np.linspace(0.0, 1.0, N + 1)[:, None] * (end - start)
             else:
                 path = resample_path(np.asarray(guess.dense(1) if isinstance(guess, HermitePath) else guess, dtype=float), N + 1)

@@ -8,6 +8,11 @@ that position task, ignoring the reactionless constraint:
 
 with ``J = dr/dphi`` [m/rad] and a damping ``lambda`` [m] that shrinks after a
 step that lowers ``|e|`` and grows after one that does not (Levenberg-Marquardt).
+
+From the start alone it can stop at the joint limits short of a goal another
+branch of the arm reaches (the paper's planar arm at its goal: 0.18 m short,
+two joints on their limits). :func:`solve_ik_starts` then tries seeded random
+starts within the bounds and keeps the solution nearest the start.
 """
 
 from __future__ import annotations
@@ -62,3 +67,38 @@ def solve_ik(
             if lam > 1e6:
                 break
     return phi, norm
+
+
+#: An IK solution counts as reaching the target within this [m].
+IK_ACCEPT = 1e-6
+
+
+def solve_ik_starts(
+    chain: SymbolicArm,
+    target: np.ndarray,
+    seed: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    starts: int = 8,
+    rng_seed: int = 0,
+) -> tuple[np.ndarray, float]:
+    """:func:`solve_ik` from ``seed``, then, if that misses (``> IK_ACCEPT``), from ``starts - 1``
+    random joints within the bounds (``seed +- pi`` on an unbounded side; a fixed ``rng_seed``, so
+    the result is reproducible). Returns the solution nearest ``seed`` among those within
+    :data:`IK_ACCEPT`, else the one of least error, with its error [m]."""
+    phi, norm = solve_ik(chain, target, seed, lower, upper)
+    if norm <= IK_ACCEPT:
+        return phi, norm
+    seed = np.asarray(seed, dtype=float)
+    low = np.where(np.isfinite(lower), lower, seed - np.pi)
+    high = np.where(np.isfinite(upper), upper, seed + np.pi)
+    rng = np.random.default_rng(rng_seed)
+    best = (phi, norm)
+    nearest: tuple[np.ndarray, float] | None = None
+    for _ in range(starts - 1):
+        trial, error = solve_ik(chain, target, rng.uniform(low, high), lower, upper)
+        if error <= IK_ACCEPT and (nearest is None or np.linalg.norm(trial - seed) < np.linalg.norm(nearest[0] - seed)):
+            nearest = (trial, error)
+        if error < best[1]:
+            best = (trial, error)
+    return nearest if nearest is not None else best

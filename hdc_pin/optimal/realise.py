@@ -36,6 +36,7 @@ from ..model import FloatingArm, ee_and_com_in_base
 from ..momentum import compute_base_and_coupling_inertia, solve_base_twist
 from .collocation import OptimalPath
 from .flow import ProjectedFlow
+from .hermite import HermitePath
 from .symbolic import SymbolicArm, symbolic_arm
 
 
@@ -93,6 +94,39 @@ class Realisation:
     def arc(self) -> float:
         """Joint arc of the samples [rad]."""
         return float(np.linalg.norm(np.diff(self.joints, axis=0), axis=1).sum())
+
+    def joint_path(self, duration: float) -> JointPath:
+        """The samples as one path of ``duration`` [s] (the pieces' times scaled to it, rates by the
+        inverse). Each piece boundary is stored twice, at the same time and joints (the next
+        piece's knot, which the earlier piece ends within ``max_gap`` of): once with the rate that
+        ends the earlier piece and once with the one that starts the next (the rate jumps there);
+        its time is the next piece's start."""
+        scale = duration / float(self.pieces[-1].times[-1] - self.pieces[0].times[0])
+        t0 = float(self.pieces[0].times[0])
+        times, joints, rates = [], [], []
+        for k, piece in enumerate(self.pieces):
+            ends, stamps = piece.joints.copy(), piece.times.copy()
+            if k + 1 < len(self.pieces):  # rounding may put the RK4 end past the next knot's time
+                ends[-1], stamps[-1] = self.pieces[k + 1].joints[0], self.pieces[k + 1].times[0]
+            times.append((stamps - t0) * scale)
+            joints.append(ends)
+            rates.append(piece.rates / scale)
+        return JointPath(np.concatenate(times), np.vstack(joints), np.vstack(rates))
+
+
+@dataclass(frozen=True, eq=False)
+class JointPath:
+    """A continuous joint path as samples with their rates (what a continuous plan file stores).
+
+    Attributes:
+        time: (M,) [s], not decreasing (equal at a doubled sample where the rate jumps).
+        joints: (M, n) [rad].
+        rates: (M, n) [rad/s].
+    """
+
+    time: np.ndarray
+    joints: np.ndarray
+    rates: np.ndarray
 
 
 class _Field:
@@ -184,14 +218,18 @@ class Realiser:
         self.coarse = self.fine if jacobian_steps == steps else ProjectedFlow(self.chain, jacobian_steps)
         self.field = _Field(arm)
 
-    def __call__(self, path: OptimalPath, goal: np.ndarray, tol: float = 1e-10, max_iterations: int = 30) -> Realisation:
+    def __call__(
+        self, path: OptimalPath | HermitePath, goal: np.ndarray, tol: float = 1e-10, max_iterations: int = 30, spacing: float | None = None
+    ) -> Realisation:
         """Close ``path`` (the optimiser's knots and times) on the world goal ``goal`` (3,) [m].
 
         Args:
-            path: The optimiser's result.
+            path: The optimiser's result (its ``joints`` and ``times``).
             goal: End-effector goal, world frame [m].
             tol: Stop when every gap [rad] and the end-effector error [m] are below it.
             max_iterations: Most Gauss-Newton steps.
+            spacing: The realised pieces are sampled so that no joint moves more than about
+                this between samples [rad] (at least ``steps`` RK4 steps per piece); None: ``steps``.
         """
         field, arm = self.field, self.arm
         goal = np.asarray(goal, dtype=float)
@@ -238,7 +276,11 @@ class Realiser:
                     break
             if not accepted:
                 break
-        pieces = tuple(_segment(field, knots[k], rates[k], times[k], dts[k], self.steps) for k in range(N))
+        steps = [self.steps] * N
+        if spacing is not None:  # the chord bounds a piece's motion to first order; 1.5 covers its bend
+            chords = np.abs(np.diff(knots, axis=0)).max(axis=1)
+            steps = [max(self.steps, math.ceil(1.5 * c / spacing)) for c in chords]
+        pieces = tuple(_segment(field, knots[k], rates[k], times[k], dts[k], steps[k]) for k in range(N))
         gaps = np.array([pieces[k].joints[-1] - knots[k + 1] for k in range(N)])
         reactionless = max(float(np.abs(field.coupling(x) @ r).max()) for p in pieces for x, r in zip(p.joints, p.rates))
         return Realisation(

@@ -38,6 +38,7 @@ def arm_plan_document(
     tolerance: float,
     rollout_record: dict[str, Any],
     rate_limits: tuple[np.ndarray, np.ndarray] | None = None,
+    trajectory: Trajectory | None = None,
 ) -> tuple[dict, Trajectory]:
     """The plan document of ``segments`` rolled out by ``rollout`` from its start (``result`` still empty).
 
@@ -52,17 +53,20 @@ def arm_plan_document(
         tolerance: Goal tolerance [m].
         rollout_record: The ``rollout`` block (the options the samples were made with).
         rate_limits: ``(velocity (n,), acceleration (n,))`` limits to time the samples under, or None.
+        trajectory: The samples of a continuous plan (``segments`` then empty, ``kind =
+            "continuous"``; no ``rate_limits``), or None: ``segments`` rolled out.
 
     Returns:
         The document and its dense trajectory.
     """
     timed: dict[str, Any] = {}
     stats = None
-    if rate_limits is not None:
+    continuous = trajectory is not None
+    if not continuous and rate_limits is not None:
         retimed = retime_segments(rollout, segments, *rate_limits)
         trajectory, stats = retimed.trajectory, retimed.stats
         segments, timed = timed_plan_fields(segments, retimed, *rate_limits)
-    else:
+    elif not continuous:
         trajectory = rollout.trajectory(list(segments))
     doc = build_plan(
         plan_path=Path(out),
@@ -81,6 +85,7 @@ def arm_plan_document(
         trajectory=trajectory,
         rollout=rollout_record,
         result={},
+        kind="continuous" if continuous else "primitives",
         **timed,
     )
     if stats is not None:

@@ -25,6 +25,8 @@ from ..rollout import Segment, Trajectory
 
 FORMAT = "hdc-pin-plan"
 VERSION = 1
+#: ``kind``: a sequence of primitives (absent in files written before it existed) or one continuous path.
+KINDS = ("primitives", "continuous")
 
 
 @dataclass(frozen=True, eq=False)
@@ -47,6 +49,8 @@ class Plan:
         end_effector_path, segment_index: The trajectory arrays.
         joint_accelerations: (N, n) [rad/s^2], or None when the file has none
             (only a plan timed under limits has them).
+        kind: ``"primitives"`` (segments ``(P, T)``) or ``"continuous"`` (no segments: the
+            samples are the path, every joint moving at once; ``planner.kind``).
     """
 
     path: Path
@@ -70,6 +74,7 @@ class Plan:
     end_effector_path: np.ndarray
     segment_index: np.ndarray
     joint_accelerations: np.ndarray | None = None
+    kind: str = "primitives"
 
     @property
     def result(self) -> dict:
@@ -97,6 +102,7 @@ def build_plan(
     result: dict[str, Any],
     segment_taus: Sequence[float] | None = None,
     rate_limits: dict[str, list[float]] | None = None,
+    kind: str = "primitives",
 ) -> dict:
     """The JSON document of a plan (``robot.urdf`` made relative to the plan's folder).
 
@@ -104,7 +110,7 @@ def build_plan(
     (each segment's path-parameter span, written as ``segments[].tau``),
     ``rate_limits`` (``robot.velocity_limits`` [rad/s] and
     ``robot.acceleration_limits`` [rad/s^2]) and a trajectory with
-    ``joint_accelerations``.
+    ``joint_accelerations``. A continuous plan (``kind = "continuous"``) has no segments.
     """
     try:
         urdf = os.path.relpath(urdf_path, Path(plan_path).resolve().parent)
@@ -125,6 +131,7 @@ def build_plan(
     doc = {
         "format": FORMAT,
         "version": VERSION,
+        "kind": kind,
         "robot": {
             "urdf": urdf,
             "end_effector": end_effector,
@@ -273,6 +280,9 @@ def parse_plan(doc: Any, path: str | Path) -> Plan:
     version = doc.get("version")
     if type(version) is not int or version != VERSION:  # not 1.0, not true
         raise PlanFileError(path, f"unsupported plan version {version!r} (this hdc-pin reads {VERSION})")
+    kind = doc.get("kind", "primitives")
+    if kind not in KINDS:
+        raise PlanFileError(path, f"kind must be one of {', '.join(map(repr, KINDS))}, got {kind!r}")
 
     joints = tuple(_get(doc, "robot.joints", list, path))
     if not joints or not all(isinstance(j, str) for j in joints):
@@ -307,6 +317,8 @@ def parse_plan(doc: Any, path: str | Path) -> Plan:
             )
         segments.append(Segment(primitive * direction, float(duration)))
 
+    if kind == "continuous" and segments:
+        raise PlanFileError(path, f"a continuous plan has no segments, this one has {len(segments)}")
     time = _array(doc, "trajectory.time", (None,), path)
     N = time.size
     if N < 2:
@@ -357,4 +369,5 @@ def parse_plan(doc: Any, path: str | Path) -> Plan:
         joint_accelerations=_array(doc, "trajectory.joint_accelerations", (N, n), path)
         if "joint_accelerations" in doc["trajectory"]
         else None,
+        kind=kind,
     )

@@ -80,6 +80,8 @@ def retime_plan(plan: Plan | str | Path, out: str | Path, max_acceleration: floa
         PlanFileError, ModelError, ScenarioError, OutputError: Bad input (nothing written).
     """
     plan = plan if isinstance(plan, Plan) else load_plan(plan)
+    if plan.kind == "continuous":
+        raise PlanFileError(plan.path, "is a continuous plan (planner.kind = \"continuous\"): retime times primitive segments only")
     out = check_output_file(out, plan_file_inputs(plan))
     options = rollout_options_of_plan(plan).replace(time_scaling="limits")
     plan, arm = strict_plan(plan, ": retime follows the records, so it refuses the plan")

@@ -14,22 +14,37 @@ from __future__ import annotations
 import contextlib
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
 
 from ..compose import example_robot_urdf, mesh_files
 from ..files import check_output_file, write_atomically, write_output
 from ..problem import Problem
 from ..rollout import Trajectory, resolve_backend
+from ..rollout.base import trajectory_from_samples
 from .document import arm_plan_document, fill_result
 from .format import write_plan_document
+
+if TYPE_CHECKING:
+    from ..optimal.realise import JointPath
 
 #: Suffix of the composed URDF written next to a plan (``plan.json`` -> ``plan.robot.urdf``).
 COMPOSED_URDF_SUFFIX = ".robot.urdf"
 
 
 def plan_document(
-    problem: Problem, out: str | Path, primitives: Sequence[int], durations: Sequence[float], urdf_path: Path | None = None
+    problem: Problem,
+    out: str | Path,
+    primitives: Sequence[int],
+    durations: Sequence[float],
+    urdf_path: Path | None = None,
+    continuous: JointPath | None = None,
 ) -> tuple[dict, Trajectory]:
     """The plan document of ``(P, T)`` for a plan file at ``out`` (its ``result`` still empty).
+
+    With ``continuous`` (``planner.kind = "continuous"``) the plan is that joint path instead
+    (``kind = "continuous"``, no segments; ``primitives`` and ``durations`` are not used).
 
     The plan points at ``urdf_path`` (default :func:`plan_urdf_path`). With
     ``planner.time_scaling = "limits"`` the samples are timed under the
@@ -38,8 +53,14 @@ def plan_document(
     A scenario that gives ``[robot] max_acceleration`` has it recorded as
     ``robot.max_acceleration`` (one value per planned joint [rad/s^2]), timed or not.
     """
-    segments = problem.to_segments(primitives, durations)
-    problem.check_sequence([s.primitive for s in segments], [s.duration for s in segments])
+    trajectory = None
+    if continuous is None:
+        segments = problem.to_segments(primitives, durations)
+        problem.check_sequence([s.primitive for s in segments], [s.duration for s in segments])
+    else:
+        segments = []
+        zeros = np.zeros(len(continuous.time), dtype=int)
+        trajectory = trajectory_from_samples(problem.rollout, continuous.time, continuous.joints, continuous.rates, zeros)
     rollout_options = problem.task.rollout
     doc, trajectory = arm_plan_document(
         problem.arm,
@@ -51,7 +72,8 @@ def plan_document(
         goal=problem.goal,
         tolerance=problem.tolerance,
         rollout_record={**rollout_options.to_dict(), "backend": resolve_backend(rollout_options.backend)},
-        rate_limits=problem.rate_limits,
+        rate_limits=problem.rate_limits if continuous is None else None,
+        trajectory=trajectory,
     )
     declared = getattr(problem, "declared_acceleration_limits", None)
     if declared is not None:  # the scenario's limits travel with the plan, for a later retime
@@ -110,9 +132,15 @@ def check_plan_outputs(problem: Problem, out: str | Path) -> Path:
 
 
 def write_plan(
-    problem: Problem, out: str | Path, primitives: Sequence[int], durations: Sequence[float], result: dict | None = None
+    problem: Problem,
+    out: str | Path,
+    primitives: Sequence[int],
+    durations: Sequence[float],
+    result: dict | None = None,
+    continuous: JointPath | None = None,
 ) -> tuple[dict, dict]:
-    """Roll out ``(P, T)`` densely, replay it independently and write the plan file ``out``.
+    """Roll out ``(P, T)`` densely (or take the ``continuous`` path, :func:`plan_document`),
+    replay it independently and write the plan file ``out``.
 
     The ``result`` block gets the status (goal within tolerance, no joint-limit
     violation, from the dense samples), the end-effector error [m], the
@@ -130,7 +158,7 @@ def write_plan(
     """
     out = Path(out)
     urdf = check_plan_outputs(problem, out)
-    doc, trajectory = plan_document(problem, out, primitives, durations, urdf)
+    doc, trajectory = plan_document(problem, out, primitives, durations, urdf, continuous)
     composed = urdf != problem.urdf_path
     previous = urdf.read_bytes() if composed and urdf.is_file() else None
     try:

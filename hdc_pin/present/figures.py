@@ -320,8 +320,10 @@ def figure_path(plan: Plan, arm: FloatingArm, path: Path, dpi: int) -> Path:
             lo, hi = idx[0], min(idx[-1] + 1, N - 1)  # join to the next segment's first sample
             p = plan.segments[s].primitive if s < len(plan.segments) else 0
             ee = plan.end_effector_path[lo : hi + 1]
-            ax.plot(ee[:, i], ee[:, j], color=primitive_color(p), linewidth=2.5, zorder=5,
-                    label=f"end effector, primitive {signed_label(p)}" if p not in seen else None)
+            what = "continuous path, every joint moving" if plan.kind == "continuous" else f"primitive {signed_label(p)}"
+            colour = "tab:blue" if plan.kind == "continuous" else primitive_color(p)
+            ax.plot(ee[:, i], ee[:, j], color=colour, linewidth=2.5, zorder=5,
+                    label=f"end effector, {what}" if p not in seen else None)
             seen.add(p)
         ax.plot(plan.base_position[:, i], plan.base_position[:, j], color="tab:brown", linewidth=1.2, zorder=4,
                 label=f"base origin path (largest displacement {1e3 * base_travel:.3g} mm)")
@@ -332,7 +334,8 @@ def figure_path(plan: Plan, arm: FloatingArm, path: Path, dpi: int) -> Path:
     _legend_below(fig, panels[0].ax)
     error = float(np.linalg.norm(plan.end_effector_path[-1] - plan.goal))
     status = plan.result.get("status", "")
-    fig.suptitle(f"End-effector path in the world frame (paper Fig. 2): {len(plan.segments)} segments, "
+    made_of = "a continuous path" if plan.kind == "continuous" else f"{len(plan.segments)} segments"
+    fig.suptitle(f"End-effector path in the world frame (paper Fig. 2): {made_of}, "
                  f"{plan.time[-1] - plan.time[0]:.3g} s, error to goal {error:.3g} m"
                  + (f" ({status})" if status else ""), fontsize=12)
     return _save(fig, path, dpi)
@@ -379,7 +382,9 @@ def figure_joints(plan: Plan, path: Path, dpi: int) -> Path:
         ax.grid(True, alpha=0.3)
         ax.set_xlim(t[0], t[-1] if t[-1] > t[0] else t[0] + 1.0)
     ax_q.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=9, title="joint", title_fontsize=9)
-    if len(spans) <= MAX_LABELLED_SEGMENTS:
+    if plan.kind == "continuous":
+        ax_q.set_title("continuous path: every joint moves at once (the rates step where its pieces join)", fontsize=9, color="0.3")
+    elif len(spans) <= MAX_LABELLED_SEGMENTS:
         ax_q.set_title("signed primitive per segment", fontsize=9, pad=18, color="0.3")
     else:
         arc = sum(t1 - t0 for t0, t1, _ in spans)

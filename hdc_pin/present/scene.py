@@ -413,8 +413,12 @@ def _legend_html(plan: Plan, info: SceneInfo) -> str:
     for p in sorted({seg.primitive for seg in plan.segments}, key=lambda v: (abs(v), -v)):
         r, g, b = (int(255 * c) for c in primitive_color(p))
         items.append(f'<span class="swatch" style="background: rgb({r},{g},{b})"></span>{html.escape(signed_label(p))}')
+    if plan.kind == "continuous":
+        r, g, b = (int(255 * c) for c in primitive_color(0))
+        items.append(f'<span class="swatch" style="background: rgb({r},{g},{b})"></span>continuous (every joint moving)')
+    made_of = "a continuous path" if plan.kind == "continuous" else f"{len(plan.segments)} segments"
     return (
-        f"<b>{html.escape(plan.path.name)}</b>: {len(plan.segments)} segments, {info.duration:.3g} s"
+        f"<b>{html.escape(plan.path.name)}</b>: {made_of}, {info.duration:.3g} s"
         + (f", played {info.speed:.3g}x faster" if info.speed != 1.0 else "")
         + " (Open Controls &gt; Animations &gt; default: play, pause, reset, time)."
         f"<br>end-effector path by primitive:{''.join(items)}"

@@ -146,7 +146,7 @@ def _plan(task: PlanningTask, problem, job: GoalJob) -> tuple[dict, dict | None]
     attitude = None
     if reached:  # the plan file's dense samples and the independent replay decide too
         out = Path(job.folder) / job.plan
-        document, trajectory = plan_document(goal, out, result.primitives, result.durations, Path(job.urdf))
+        document, trajectory = plan_document(goal, out, result.primitives, result.durations, Path(job.urdf), result.continuous)
         fill_result(document, out, trajectory, result.result_block(source="reach"))
         reached = document["result"]["status"] == "reached"
         attitude = document["result"]["attitude_deviation_max"]

@@ -60,6 +60,10 @@ CLEARANCE_SAFETY = 0.01
 ARC_ITERATIONS = 3
 #: Re-solves with more collision pairs held, and the checked samples per optimiser interval.
 CLEARANCE_ROUNDS, CLEARANCE_SAMPLES = 3, 8
+#: RK4 steps per interval of the realiser's residual flow and of its Jacobian's. Building the
+#: flows dominates (Panda: 8.1 s for (32, 8), 2.8 s for (8, 2)); the pieces' gaps stay below
+#: 1e-13 rad with (8, 2) on the scenarios, and the closed path is sampled finer anyway.
+REALISER_STEPS = (8, 2)
 
 
 @dataclass
@@ -103,28 +107,47 @@ def _arm_key(problem: Problem) -> tuple:
     )
 
 
+def cached(key: tuple, build):
+    """The object cached under ``key`` in this process, ``build()`` the first time (oldest evicted first)."""
+    if key not in _OPTIMIZERS:
+        value = build()
+        while len(_OPTIMIZERS) >= 2 * CACHE_SIZE:
+            _OPTIMIZERS.pop(next(iter(_OPTIMIZERS)))
+        _OPTIMIZERS[key] = value
+    return _OPTIMIZERS[key]
+
+
+def chain_for(problem: Problem):
+    """The symbolic chain of the problem's arm (:func:`hdc_pin.optimal.symbolic.symbolic_arm`, built once per process)."""
+    from ..optimal.symbolic import symbolic_arm  # CasADi: imported when a stage needs it
+
+    return cached(("chain", _arm_key(problem)), lambda: symbolic_arm(problem.arm))
+
+
 def optimizer_for(problem: Problem, options: PlannerOptions, intervals: int):
     """The Hermite-Simpson optimiser of the problem's arm for these options and intervals (built once per process)."""
     clear = problem.avoids_collisions and options.optimal_clearance
     key = (_arm_key(problem), intervals, clear, options.limit_margin, problem.task.collision.collision_margin if clear else None)
-    if key not in _OPTIMIZERS:
+
+    def build():
         from ..optimal.clearance import clearance_constraints  # CasADi: imported when the stage runs
         from ..optimal.hermite import HermiteOptimizer
-        from ..optimal.symbolic import symbolic_arm
 
-        chain_key = ("chain", _arm_key(problem))
-        chain = _OPTIMIZERS.get(chain_key) or symbolic_arm(problem.arm)
+        chain = chain_for(problem)
         clearance = None
         if clear:
             margin = problem.task.collision.collision_margin + CLEARANCE_SAFETY
             clearance = clearance_constraints(chain, problem.collision_checker, margin)
-        while len(_OPTIMIZERS) >= 2 * CACHE_SIZE:
-            _OPTIMIZERS.pop(next(iter(_OPTIMIZERS)))
-        _OPTIMIZERS[chain_key] = chain
-        _OPTIMIZERS[key] = HermiteOptimizer(
-            problem.arm, intervals=intervals, limit_margin=4 * options.limit_margin, chain=chain, clearance=clearance
-        )
-    return _OPTIMIZERS[key]
+        return HermiteOptimizer(problem.arm, intervals=intervals, limit_margin=4 * options.limit_margin, chain=chain, clearance=clearance)
+
+    return cached(key, build)
+
+
+def realiser_for(problem: Problem):
+    """The closing Gauss-Newton of the problem's arm (:class:`hdc_pin.optimal.realise.Realiser`, built once per process)."""
+    from ..optimal.realise import Realiser
+
+    return cached(("realiser", _arm_key(problem)), lambda: Realiser(problem.arm, chain_for(problem), steps=REALISER_STEPS[0], jacobian_steps=REALISER_STEPS[1]))
 
 
 def colliding_pairs(problem: Problem, joints: np.ndarray) -> set[int]:

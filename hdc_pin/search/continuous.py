@@ -1,0 +1,133 @@
+"""``planner.kind = "continuous"``: the optimised path itself, all joints moving together.
+
+This goes beyond the paper, whose paths are sequences of primitives (each
+moving ``m_b + 1`` joints, reactionless by construction). A continuous plan
+moves every joint at once along the reaction null space:
+
+1. **Optimise** as the optimal stage does (:func:`.optimal.solve_clear`: the
+   Hermite-Simpson path of least energy, reactionless at its knots and
+   interval middles, clearance held for the pairs it brings too close).
+2. **Close** it (:class:`hdc_pin.optimal.realise.Realiser`): on interval ``k``
+   the joints follow the projected flow ``qdot = P(phi) v_k``,
+   ``P = I - H^T (H H^T)^-1 H`` with ``H = H_held(phi)``, so ``H_held qdot = 0``
+   at every RK4 stage; a Gauss-Newton moves the knots and the ambient rates
+   ``v_k`` until the pieces join (gap <= :data:`GAP_TOL`) and the end
+   effector sits on the goal. The attitude is then held to the integrator's
+   accuracy, not by construction as with primitives: ``hdc-pin verify``
+   measures it like any plan's (1e-12 to 1e-11 rad on the scenarios).
+3. **Check** the samples: goal within the tolerance, joint-limit margin
+   (``planner.limit_margin``), and no pair closer than the collision margin on
+   the real geometry (every sample).
+
+The path's duration is its joint arc at 1 rad/s (the unit rate mode's
+speed): ``t = s arc``, ``qdot = (d phi / ds) / arc``. The rate jumps between
+pieces (each has its own ``v_k``), so a piece boundary is stored twice, like a
+primitive switch. When the optimiser does not converge or the closed path
+misses, the optimiser runs again with twice the intervals, up to
+``planner.optimal_refinements`` times.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .context import SearchContext
+from .optimal import colliding_pairs, optimizer_for, realiser_for, solve_clear
+
+#: Largest joint gap left between two closed pieces [rad].
+GAP_TOL = 1e-8
+
+
+@dataclass
+class ContinuousOutcome:
+    """What the continuous stage found.
+
+    Attributes:
+        path: The closed path's samples (:class:`hdc_pin.optimal.realise.JointPath`), or None
+            (the optimiser never converged, or the start is already at the goal).
+        reached: The path reaches the goal within the limits' margin, collision-free.
+        continuous_arc: Joint arc of the optimiser's path [rad] (None: no path).
+        arc: Joint arc of the closed path [rad] (0 without one).
+        stages: Wall time of each stage [s]: ``optimiser``, ``realisation``.
+        reason: Why it missed (empty when reached).
+        intervals: The optimiser's intervals of the last attempt.
+        closure: ``max_gap`` [rad], ``end_effector_error`` [m], ``reactionless_residual``
+            [kg m^2/s] and ``iterations`` of the last closing.
+        error: End-effector distance to the goal at the end of ``path`` (or of the start) [m].
+        margin: Smallest distance to a joint limit along ``path`` (or at the start) [rad].
+    """
+
+    path: object | None = None
+    reached: bool = False
+    continuous_arc: float | None = None
+    arc: float = 0.0
+    stages: dict = field(default_factory=dict)
+    reason: str = ""
+    intervals: int = 0
+    closure: dict = field(default_factory=dict)
+    error: float = float("inf")
+    margin: float = float("nan")
+
+
+def plan_continuous(ctx: SearchContext, deadline: float | None = None) -> ContinuousOutcome:
+    """Optimise and close a continuous reactionless path to the goal (see the module docstring)."""
+    problem, options = ctx.problem, ctx.options
+    arm = problem.arm
+    ee_start = problem.rollout.ee_and_base_in_world(problem.start)[0]
+    outcome = ContinuousOutcome(error=float(np.linalg.norm(ee_start - problem.goal)), margin=float(np.min(arm.limit_margin(problem.start[None]))))
+    if outcome.error <= problem.tolerance:
+        outcome.reached = True
+        return outcome
+    stages = outcome.stages
+    intervals = options.optimal_intervals
+    for _ in range(options.optimal_refinements + 1):
+        if deadline is not None and time.perf_counter() > deadline:
+            outcome.reason = outcome.reason or "the time limit was reached in the continuous stage"
+            break
+        outcome.intervals = intervals
+        t0 = time.perf_counter()
+        optimizer = optimizer_for(problem, options, intervals)
+        path, _, still_close = solve_clear(problem, optimizer)
+        t1 = time.perf_counter()
+        stages["optimiser"] = stages.get("optimiser", 0.0) + (t1 - t0)
+        if not path.success:
+            outcome.reason = f"the trajectory optimiser did not converge ({path.status}, {intervals} intervals)"
+            intervals *= 2
+            continue
+        outcome.continuous_arc = path.arc
+        closed = realiser_for(problem)(path, problem.goal, spacing=problem.task.rollout.sample_spacing)
+        stages["realisation"] = stages.get("realisation", 0.0) + (time.perf_counter() - t1)
+        outcome.closure = {
+            "max_gap": closed.max_gap,
+            "end_effector_error": closed.ee_error,
+            "reactionless_residual": closed.reactionless_residual,
+            "iterations": closed.iterations,
+        }
+        outcome.path, outcome.arc = closed.joint_path(closed.arc), closed.arc
+        joints = outcome.path.joints
+        outcome.error, outcome.margin = closed.ee_error, float(np.min(arm.limit_margin(joints)))
+        if closed.max_gap > GAP_TOL or closed.ee_error > ctx.target:
+            outcome.reason = (
+                f"the optimised path of {intervals} intervals could not be closed into a reactionless one "
+                f"(gap {closed.max_gap:.3g} rad, end effector {closed.ee_error:.3g} m from the goal)"
+            )
+            intervals *= 2
+            continue
+        if outcome.margin < options.limit_margin:
+            j = int(np.argmin(arm.limit_margin(joints).min(axis=0)))
+            outcome.reason = f"the closed path comes within {max(outcome.margin, 0.0):.4f} rad of a limit of {arm.joint_names[j]}"
+            break
+        close = colliding_pairs(problem, joints) if problem.avoids_collisions else set()
+        if close:
+            names = problem.collision_checker.pair_names
+            a, b = names[min(close)]
+            outcome.reason = f"the closed path comes closer than the collision margin between {a} and {b}"
+            if still_close:
+                outcome.reason += f" ({len(still_close)} pairs too close along the optimiser's last path)"
+            break
+        outcome.reached, outcome.reason = True, ""
+        break
+    return outcome
