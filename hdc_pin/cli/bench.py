@@ -47,6 +47,7 @@ def add_parsers(bench) -> None:
     b.add_argument("--spread", type=float, default=0.5, help="--configs: configurations within +-SPREAD rad of the start")
     b.add_argument("--extra-arms", action="store_true", help="--configs: add example-robot-data arms no scenario names")
     b.add_argument("--mode", choices=("auto", "slots", "long", "optimal"), help="--configs and --sweep: replaces planner.mode")
+    b.add_argument("--kind", choices=("primitives", "continuous"), help="--configs and --sweep: replaces planner.kind")
     b.add_argument("--max-time", type=float, help="--configs and --sweep: replaces planner.max_time [s]")
     b.set_defaults(run=run_bench_planner)
 
@@ -107,8 +108,8 @@ def run_bench_planner(args: argparse.Namespace) -> int:
 
 
 def _changes(args: argparse.Namespace) -> dict:
-    """The planner options ``--mode`` and ``--max-time`` replace."""
-    return {k: v for k, v in (("mode", args.mode), ("max_time", args.max_time)) if v is not None}
+    """The planner options ``--mode``, ``--kind`` and ``--max-time`` replace."""
+    return {k: v for k, v in (("mode", args.mode), ("kind", args.kind), ("max_time", args.max_time)) if v is not None}
 
 
 def _run_configs(args: argparse.Namespace, scenarios: list) -> int:
