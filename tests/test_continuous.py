@@ -110,3 +110,23 @@ def test_a_primitive_plan_without_kind_still_loads(tmp_path):
     doc.pop("kind")
     out.write_text(json.dumps(doc))
     assert load_plan(out).kind == "primitives"
+
+
+def test_the_optimiser_guess_tries_other_ik_starts_and_a_miss_gives_its_evidence():
+    from hdc_pin.optimal.hermite import HermiteOptimizer
+    from hdc_pin.optimal.ik import solve_ik, solve_ik_starts
+
+    problem = Problem.from_scenario(PAPER_SCENARIO)
+    optimizer = HermiteOptimizer(problem.arm, intervals=8, limit_margin=0.02)
+    target = problem.goal - optimizer.com(problem.start)
+    # from the start the damped least squares stops on the limits short of the paper's goal
+    _, from_start = solve_ik(optimizer.chain, target, problem.start, optimizer.lower, optimizer.upper)
+    assert from_start > 0.1
+    phi, error = solve_ik_starts(optimizer.chain, target, problem.start, optimizer.lower, optimizer.upper)
+    assert error <= 1e-6 and np.all(phi >= optimizer.lower) and np.all(phi <= optimizer.upper)
+    assert np.array_equal(phi, solve_ik_starts(optimizer.chain, target, problem.start, optimizer.lower, optimizer.upper)[0])
+    assert optimizer.solve(problem.start, problem.goal).success
+    # a goal beyond the arm's reach: no convergence, and the evidence says how far off it stayed
+    far = optimizer.solve(problem.start, problem.goal + np.array([5.0, 0.0, 0.0]))
+    assert not far.success and far.goal_error > 1.0 and far.violation > 0.1
+    assert "largest constraint violation" in far.failure() and far.status in far.failure()

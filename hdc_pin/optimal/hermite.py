@@ -72,6 +72,9 @@ class HermitePath:
         status: IPOPT's return status.
         iterations: IPOPT iterations.
         solve_time: Wall time of the solve [s].
+        goal_error: End-effector distance to the goal at the last knot, attitude held [m].
+        violation: Largest violation of the NLP's constraints at the returned point (scaled
+            reactionless rows, goal rows [m], chord and clearance rows) [mixed units].
     """
 
     success: bool
@@ -81,6 +84,12 @@ class HermitePath:
     status: str
     iterations: int
     solve_time: float
+    goal_error: float = 0.0
+    violation: float = 0.0
+
+    def failure(self) -> str:
+        """IPOPT's status with the evidence of a miss: the constraint violation and the goal distance."""
+        return f"{self.status}; largest constraint violation {self.violation:.2g}, end effector {self.goal_error:.3g} m from the goal"
 
     def dense(self, per_interval: int = 4) -> np.ndarray:
         """The cubic path at ``per_interval`` points per interval ((N per_interval + 1, n))."""
@@ -243,4 +252,8 @@ class HermiteOptimizer:
         dense = hermite_dense(joints, rates, 8)
         arc = float(np.linalg.norm(np.diff(dense, axis=0), axis=1).sum())
         success = stats["return_status"] == "Solve_Succeeded" and error <= GOAL_TOL
-        return HermitePath(success, joints, rates, arc, stats["return_status"], int(stats["iter_count"]), time.perf_counter() - t0)
+        g = np.asarray(sol["g"]).ravel()
+        violation = float(max(0.0, np.max(lbg - g, initial=0.0), np.max(g - ubg, initial=0.0)))
+        return HermitePath(
+            success, joints, rates, arc, stats["return_status"], int(stats["iter_count"]), time.perf_counter() - t0, error, violation
+        )

@@ -201,7 +201,7 @@ def plan_optimal(ctx: SearchContext, deadline: float | None = None) -> OptimalOu
         t1 = time.perf_counter()
         stages["optimiser"] = stages.get("optimiser", 0.0) + (t1 - t0)
         if not path.success:
-            outcome.reason = f"the trajectory optimiser did not converge ({path.status}, {intervals} intervals)"
+            outcome.reason = f"the trajectory optimiser did not converge at {intervals} intervals ({path.failure()})"
             intervals *= 2
             continue
         outcome.continuous_arc = path.arc
