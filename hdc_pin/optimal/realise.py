@@ -95,23 +95,29 @@ class Realisation:
         """Joint arc of the samples [rad]."""
         return float(np.linalg.norm(np.diff(self.joints, axis=0), axis=1).sum())
 
-    def joint_path(self, duration: float) -> JointPath:
-        """The samples as one path of ``duration`` [s] (the pieces' times scaled to it, rates by the
-        inverse). Each piece boundary is stored twice, at the same time and joints (the next
-        piece's knot, which the earlier piece ends within ``max_gap`` of): once with the rate that
-        ends the earlier piece and once with the one that starts the next (the rate jumps there);
-        its time is the next piece's start."""
+    def joined_pieces(self, duration: float) -> tuple[Piece, ...]:
+        """The pieces as one path of ``duration`` [s] (times scaled to it, rates by the inverse),
+        each piece ending exactly where the next starts: its last sample moved onto the next
+        piece's knot (it ends within ``max_gap`` of it) and stamped with that piece's start time
+        (rounding may put the RK4 end past it). What a plan holds, and what its attitude check measures."""
         scale = duration / float(self.pieces[-1].times[-1] - self.pieces[0].times[0])
         t0 = float(self.pieces[0].times[0])
-        times, joints, rates = [], [], []
+        out = []
         for k, piece in enumerate(self.pieces):
             ends, stamps = piece.joints.copy(), piece.times.copy()
-            if k + 1 < len(self.pieces):  # rounding may put the RK4 end past the next knot's time
+            if k + 1 < len(self.pieces):
                 ends[-1], stamps[-1] = self.pieces[k + 1].joints[0], self.pieces[k + 1].times[0]
-            times.append((stamps - t0) * scale)
-            joints.append(ends)
-            rates.append(piece.rates / scale)
-        return JointPath(np.concatenate(times), np.vstack(joints), np.vstack(rates))
+            out.append(Piece((stamps - t0) * scale, ends, piece.rates / scale))
+        return tuple(out)
+
+
+def joint_path_of(pieces: Sequence[Piece]) -> JointPath:
+    """Joined pieces (:meth:`Realisation.joined_pieces`) as one sample path: each boundary stored
+    twice, at the same time and joints, once with the rate that ends the earlier piece and once
+    with the one that starts the next (the rate jumps there)."""
+    return JointPath(
+        np.concatenate([p.times for p in pieces]), np.vstack([p.joints for p in pieces]), np.vstack([p.rates for p in pieces])
+    )
 
 
 @dataclass(frozen=True, eq=False)

@@ -11,10 +11,13 @@ moves every joint at once along the reaction null space:
    the joints follow the projected flow ``qdot = P(phi) v_k``,
    ``P = I - H^T (H H^T)^-1 H`` with ``H = H_held(phi)``, so ``H_held qdot = 0``
    at every RK4 stage; a Gauss-Newton moves the knots and the ambient rates
-   ``v_k`` until the pieces join (gap <= :data:`GAP_TOL`) and the end
-   effector sits on the goal. The attitude is then held to the integrator's
-   accuracy, not by construction as with primitives: ``hdc-pin verify``
-   measures it like any plan's (1e-12 to 1e-11 rad on the scenarios).
+   ``v_k`` until the pieces join and the end effector sits on the goal; the
+   pieces are then integrated at the rollout's sample spacing, and each one's
+   last sample moved onto the next knot. The attitude is then held to the
+   integrator's accuracy, not by construction as with primitives: the stage
+   measures it as verify does and keeps the path only below
+   :data:`ATTITUDE_TOL` (``hdc-pin verify`` measures it again, 1e-12 to
+   1e-11 rad on the scenarios).
 3. **Check** the samples: goal within the tolerance, joint-limit margin
    (``planner.limit_margin``), and no pair closer than the collision margin on
    the real geometry (every sample).
@@ -37,8 +40,10 @@ import numpy as np
 from .context import SearchContext
 from .optimal import colliding_pairs, optimizer_for, realiser_for, solve_clear
 
-#: Largest joint gap left between two closed pieces [rad].
-GAP_TOL = 1e-8
+#: Largest attitude deviation of the joined pieces, measured here as verify does (cubic
+#: Hermite samples, all six momentum rows) [rad]. The joins' leftover gaps (the residual flow's
+#: RK4 error: 5e-5 rad on a 6 rad UR5 path at 16 intervals) show in it, so it decides.
+ATTITUDE_TOL = 1e-7
 
 
 @dataclass
@@ -74,6 +79,8 @@ class ContinuousOutcome:
 
 def plan_continuous(ctx: SearchContext, deadline: float | None = None) -> ContinuousOutcome:
     """Optimise and close a continuous reactionless path to the goal (see the module docstring)."""
+    from ..optimal.realise import attitude_deviation, joint_path_of  # CasADi: imported when the stage runs
+
     problem, options = ctx.problem, ctx.options
     arm = problem.arm
     ee_start = problem.rollout.ee_and_base_in_world(problem.start)[0]
@@ -83,9 +90,10 @@ def plan_continuous(ctx: SearchContext, deadline: float | None = None) -> Contin
         return outcome
     stages = outcome.stages
     intervals = options.optimal_intervals
+    why: list[str] = []  # one reason per attempt that missed
     for _ in range(options.optimal_refinements + 1):
         if deadline is not None and time.perf_counter() > deadline:
-            outcome.reason = outcome.reason or "the time limit was reached in the continuous stage"
+            why.append("the time limit was reached in the continuous stage")
             break
         outcome.intervals = intervals
         t0 = time.perf_counter()
@@ -94,7 +102,7 @@ def plan_continuous(ctx: SearchContext, deadline: float | None = None) -> Contin
         t1 = time.perf_counter()
         stages["optimiser"] = stages.get("optimiser", 0.0) + (t1 - t0)
         if not path.success:
-            outcome.reason = f"the trajectory optimiser did not converge at {intervals} intervals ({path.failure()})"
+            why.append(f"the trajectory optimiser did not converge at {intervals} intervals ({path.failure()})")
             intervals *= 2
             continue
         outcome.continuous_arc = path.arc
@@ -106,28 +114,32 @@ def plan_continuous(ctx: SearchContext, deadline: float | None = None) -> Contin
             "reactionless_residual": closed.reactionless_residual,
             "iterations": closed.iterations,
         }
-        outcome.path, outcome.arc = closed.joint_path(closed.arc), closed.arc
+        pieces = closed.joined_pieces(closed.arc)
+        attitude = attitude_deviation(arm, pieces).max_deviation
+        outcome.closure["attitude_deviation"] = attitude
+        outcome.path, outcome.arc = joint_path_of(pieces), closed.arc
         joints = outcome.path.joints
         outcome.error, outcome.margin = closed.ee_error, float(np.min(arm.limit_margin(joints)))
-        if closed.max_gap > GAP_TOL or closed.ee_error > ctx.target:
-            outcome.reason = (
+        if not attitude <= ATTITUDE_TOL or closed.ee_error > ctx.target:
+            why.append(
                 f"the optimised path of {intervals} intervals could not be closed into a reactionless one "
-                f"(gap {closed.max_gap:.3g} rad, end effector {closed.ee_error:.3g} m from the goal)"
+                f"(gap {closed.max_gap:.3g} rad, attitude {attitude:.3g} rad, end effector {closed.ee_error:.3g} m from the goal)"
             )
             intervals *= 2
             continue
         if outcome.margin < options.limit_margin:
             j = int(np.argmin(arm.limit_margin(joints).min(axis=0)))
-            outcome.reason = f"the closed path comes within {max(outcome.margin, 0.0):.4f} rad of a limit of {arm.joint_names[j]}"
-            break
+            why.append(f"the closed path of {intervals} intervals comes within {max(outcome.margin, 0.0):.4f} rad of a limit of {arm.joint_names[j]}")
+            intervals *= 2  # the closing moved the knots there; a finer path needs less closing
+            continue
         close = colliding_pairs(problem, joints) if problem.avoids_collisions else set()
         if close:
             names = problem.collision_checker.pair_names
             a, b = names[min(close)]
-            outcome.reason = f"the closed path comes closer than the collision margin between {a} and {b}"
-            if still_close:
-                outcome.reason += f" ({len(still_close)} pairs too close along the optimiser's last path)"
+            pairs = f" ({len(still_close)} pairs too close along the optimiser's last path)" if still_close else ""
+            why.append(f"the closed path comes closer than the collision margin between {a} and {b}{pairs}")
             break
-        outcome.reached, outcome.reason = True, ""
+        outcome.reached, why = True, []
         break
+    outcome.reason = "; then ".join(why)
     return outcome
