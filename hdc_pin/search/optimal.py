@@ -124,23 +124,51 @@ def chain_for(problem: Problem):
     return cached(("chain", _arm_key(problem)), lambda: symbolic_arm(problem.arm))
 
 
-def optimizer_for(problem: Problem, options: PlannerOptions, intervals: int):
-    """The Hermite-Simpson optimiser of the problem's arm for these options and intervals (built once per process)."""
-    clear = problem.avoids_collisions and options.optimal_clearance
-    key = (_arm_key(problem), intervals, clear, options.limit_margin, problem.task.collision.collision_margin if clear else None)
+class Optimizers:
+    """The Hermite-Simpson optimiser of an arm for some options and intervals, twice: without clearance
+    rows (``free``), and with them (:meth:`clear`, built when first needed; None when the options or the
+    model carry no collision constraints).
 
-    def build():
+    The first solve of :func:`solve_clear` holds no pair, and runs on ``free``: rows of pairs that are
+    not held still cost, and change IPOPT's path. Measured on Kinova random target 2 (16 intervals):
+    with all 96 clearance rows free, 0.17 s per iteration and no convergence in 20 s (118 iterations);
+    without them, 0.075 s per iteration (the exact Hessian is 3.9 of the 5.1 s) and converged in 68.
+    """
+
+    def __init__(self, free, build_clear) -> None:
+        self.free, self._build_clear = free, build_clear
+
+    @property
+    def has_clearance(self) -> bool:
+        """Collisions are constraints of the optimiser (:meth:`clear` gives it)."""
+        return self._build_clear is not None
+
+    def clear(self):
+        """The optimiser with the clearance rows (built once per process)."""
+        return self._build_clear()
+
+    def com(self, phi: np.ndarray) -> np.ndarray:
+        """The centre of mass in the base frame at joints ``phi`` [m] (:meth:`HermiteOptimizer.com`)."""
+        return self.free.com(phi)
+
+
+def optimizer_for(problem: Problem, options: PlannerOptions, intervals: int) -> Optimizers:
+    """The optimisers of the problem's arm for these options and intervals (each built once per process)."""
+    wants_clear = problem.avoids_collisions and options.optimal_clearance
+    margin = problem.task.collision.collision_margin
+
+    def build(clear: bool):
         from ..optimal.clearance import clearance_constraints  # CasADi: imported when the stage runs
         from ..optimal.hermite import HermiteOptimizer
 
         chain = chain_for(problem)
-        clearance = None
-        if clear:
-            margin = problem.task.collision.collision_margin + CLEARANCE_SAFETY
-            clearance = clearance_constraints(chain, problem.collision_checker, margin)
+        clearance = clearance_constraints(chain, problem.collision_checker, margin + CLEARANCE_SAFETY) if clear else None
         return HermiteOptimizer(problem.arm, intervals=intervals, limit_margin=4 * options.limit_margin, chain=chain, clearance=clearance)
 
-    return cached(key, build)
+    def get(clear: bool):
+        return cached((_arm_key(problem), intervals, clear, options.limit_margin, margin if clear else None), lambda: build(clear))
+
+    return Optimizers(get(False), (lambda: get(True)) if wants_clear else None)
 
 
 def realiser_for(problem: Problem):
@@ -160,18 +188,22 @@ def colliding_pairs(problem: Problem, joints: np.ndarray) -> set[int]:
 
 
 def solve_clear(
-    problem: Problem, optimizer, start: np.ndarray | None = None, guess=None, held: Collection[int] = ()
+    problem: Problem, optimizers: Optimizers, start: np.ndarray | None = None, guess=None, held: Collection[int] = ()
 ) -> tuple[object, set[int], set[int]]:
     """The optimiser's path to the goal, re-solved with the clearance of the pairs it brings too close
     held (module docstring), from the problem's start or from the joints ``start`` (the goal then
     taken in the base frame there, :meth:`HermiteOptimizer.com`), from ``guess`` (None: the straight
-    line to an IK solution), with the pairs ``held`` held from the first solve. Returns the last
-    path, the pairs held and the pairs still too close along it."""
+    line to an IK solution), with the pairs ``held`` held from the first solve (else the first solve
+    runs without clearance rows, :class:`Optimizers`). Returns the last path, the pairs held and the
+    pairs still too close along it."""
     phi0 = problem.start if start is None else np.asarray(start, dtype=float)
-    goal = problem.goal if start is None else problem.goal + optimizer.com(phi0) - optimizer.com(problem.start)
+    goal = problem.goal if start is None else problem.goal + optimizers.com(phi0) - optimizers.com(problem.start)
     held = set(held)
-    path = optimizer.solve(phi0, goal, guess=guess, active_pairs=held)
-    if not optimizer.has_clearance:
+    if held and optimizers.has_clearance:
+        path = optimizers.clear().solve(phi0, goal, guess=guess, active_pairs=held)
+    else:
+        path = optimizers.free.solve(phi0, goal, guess=guess)
+    if not optimizers.has_clearance:
         return path, held, set()
     for _ in range(CLEARANCE_ROUNDS):
         if not path.success:
@@ -180,7 +212,7 @@ def solve_clear(
         if not close or close <= held:
             return path, held, close
         held |= close
-        path = optimizer.solve(phi0, goal, guess=path, active_pairs=held)
+        path = optimizers.clear().solve(phi0, goal, guess=path, active_pairs=held)
     return path, held, colliding_pairs(problem, path.dense(CLEARANCE_SAMPLES)) if path.success else set()
 
 
