@@ -142,6 +142,95 @@ def _clearance_along(arm: FloatingArm, plan: Plan, max_checks: int | None) -> di
     }
 
 
+@dataclass(frozen=True, eq=False)
+class BaseMotion:
+    """Result of :func:`integrate_base`.
+
+    Attributes:
+        base_q: (N, 7) base pose at each sample, ``[x, y, z, qx, qy, qz, qw]`` in the world
+            frame [m] (NaN from the first sample where the integration stopped being finite).
+        finite_samples: Number of leading samples whose pose is finite (N when all are).
+        base_angular_velocity_max: Largest ``|w_b|`` at the Gauss points [rad/s] (NaN if not finite).
+    """
+
+    base_q: np.ndarray
+    finite_samples: int
+    base_angular_velocity_max: float
+
+    def attitude_log(self) -> np.ndarray:
+        """(N, 3) ``log3 R`` of the base at each sample, world axes [rad] (NaN where not finite)."""
+        out = np.full((self.base_q.shape[0], 3), np.nan)
+        for i in range(self.finite_samples):
+            out[i] = pin.log3(pin.XYZQUATToSE3(self.base_q[i]).rotation)
+        return out
+
+
+def integrate_base(arm: FloatingArm, t: np.ndarray, phi: np.ndarray, dphi: np.ndarray, substeps: int = 1) -> BaseMotion:
+    """The base pose along joint samples, from zero momentum (steps 1-3 of the module docstring).
+
+    Between samples ``k`` and ``k + 1`` the joints follow the cubic Hermite polynomial of
+    ``phi`` [rad] and ``dphi`` [rad/s] at both ends; at the two Gauss points of each of
+    ``substeps`` substeps the base twist ``xi`` solves all six momentum rows
+    (:func:`~hdc_pin.momentum.solve_base_twist`), and the pose takes the fourth-order Magnus
+    step ``Omega = dt/2 (xi_1 + xi_2) + sqrt(3)/12 dt^2 [xi_1, xi_2]``. The base starts at
+    the world origin with identity attitude; an interval of length 0 is skipped.
+
+    Args:
+        arm: The floating arm.
+        t: (N,) sample times [s], non-decreasing.
+        phi, dphi: (N, n) joint positions [rad] and velocities [rad/s].
+        substeps: Magnus steps per sample interval (>= 1).
+    """
+    if substeps < 1:
+        raise ValueError("substeps must be >= 1")
+    model, data = arm.model, arm.create_data()
+    N = t.size
+    q = arm.configuration(phi[0])
+    v = np.zeros(model.nv)
+    base_q = np.full((N, 7), np.nan)
+    base_q[0] = q[:7]
+    w_max = 0.0
+
+    def step(k: int, j: int, dt_total: float) -> bool:
+        """One Magnus substep of interval ``k``; False when the replay stops being finite."""
+        nonlocal w_max
+        dt = dt_total / substeps
+        twists = []
+        for g in _GAUSS:
+            s = (j + g) / substeps
+            value, rate = _hermite(phi[k], phi[k + 1], dphi[k], dphi[k + 1], dt_total, s)
+            if not (np.all(np.isfinite(value)) and np.all(np.isfinite(rate))):
+                return False
+            arm.configuration(value, out=q)
+            xi = solve_base_twist(arm, data, q, rate)
+            if not np.all(np.isfinite(xi)):
+                return False
+            w_max = max(w_max, float(np.linalg.norm(xi[3:])))
+            twists.append(pin.Motion(xi))
+        bracket = twists[0].cross(twists[1]).vector
+        v[:6] = 0.5 * dt * (twists[0].vector + twists[1].vector) + _MAGNUS * dt * dt * bracket
+        if not np.all(np.isfinite(v)):
+            return False
+        q[:] = pin.integrate(model, q, v)  # moves the base only: v's arm part is zero
+        return bool(np.all(np.isfinite(q[:7])))
+
+    finite_samples = N
+    with np.errstate(all="ignore"):  # a diverging replay is reported by the caller, not warned about
+        for k in range(N - 1):
+            dt_total = t[k + 1] - t[k]
+            finite = True
+            if dt_total > 0:
+                for j in range(substeps):
+                    finite = step(k, j, dt_total)
+                    if not finite:
+                        break
+            if not finite:  # the base pose is lost from here on
+                finite_samples, w_max = k + 1, math.nan
+                break
+            base_q[k + 1] = q[:7]
+    return BaseMotion(base_q=base_q, finite_samples=finite_samples, base_angular_velocity_max=w_max)
+
+
 def replay_plan(plan: Plan, substeps: int = 1, collision_checks: int | None = None) -> Replay:
     """Replay a plan through the full momentum equations; see the module docstring.
 
@@ -168,65 +257,24 @@ def replay_plan(plan: Plan, substeps: int = 1, collision_checks: int | None = No
         raise ValueError("substeps must be >= 1")
     arm = arm_of_plan(plan)
     model, data = arm.model, arm.create_data()
-    t, phi, dphi = plan.time, plan.joints_path, plan.joint_velocities
+    t, phi = plan.time, plan.joints_path
     N = t.size
+    motion = integrate_base(arm, t, phi, plan.joint_velocities, substeps)
     q = arm.configuration(phi[0])  # base at the world origin, identity attitude
     com0 = pin.centerOfMass(model, data, q).copy()
-    v = np.zeros(model.nv)
-    attitude_log = np.zeros((N, 3))
-    base_position = np.zeros((N, 3))
-    ee = np.zeros((N, 3))
-    com_drift = np.zeros(N)
-    w_max = 0.0
+    attitude_log = motion.attitude_log()
+    base_position = np.full((N, 3), np.nan)
+    ee = np.full((N, 3), np.nan)
+    com_drift = np.full(N, np.nan)
+    w_max = motion.base_angular_velocity_max
 
-    def record(i: int) -> None:
-        arm.configuration(phi[i], out=q)
-        base = pin.XYZQUATToSE3(q[:7])
-        attitude_log[i] = pin.log3(base.rotation)
-        base_position[i] = base.translation
-        com_drift[i] = np.linalg.norm(pin.centerOfMass(model, data, q) - com0)
-        ee[i] = pin.updateFramePlacement(model, data, arm.ee_frame_id).translation
-
-    def step(k: int, j: int, dt_total: float) -> bool:
-        """One Magnus substep of interval ``k``; False when the replay stops being finite."""
-        nonlocal w_max
-        dt = dt_total / substeps
-        twists = []
-        for g in _GAUSS:
-            s = (j + g) / substeps
-            value, rate = _hermite(phi[k], phi[k + 1], dphi[k], dphi[k + 1], dt_total, s)
-            if not (np.all(np.isfinite(value)) and np.all(np.isfinite(rate))):
-                return False
-            arm.configuration(value, out=q)
-            xi = solve_base_twist(arm, data, q, rate)
-            if not np.all(np.isfinite(xi)):
-                return False
-            w_max = max(w_max, float(np.linalg.norm(xi[3:])))
-            twists.append(pin.Motion(xi))
-        bracket = twists[0].cross(twists[1]).vector
-        v[:6] = 0.5 * dt * (twists[0].vector + twists[1].vector) + _MAGNUS * dt * dt * bracket
-        if not np.all(np.isfinite(v)):
-            return False
-        q[:] = pin.integrate(model, q, v)  # moves the base only: v's arm part is zero
-        return bool(np.all(np.isfinite(q[:7])))
-
-    record(0)
-    finite = True
     with np.errstate(all="ignore"):  # a diverging replay is reported (non_finite), not warned about
-        for k in range(N - 1):
-            dt_total = t[k + 1] - t[k]
-            if finite and dt_total > 0:
-                for j in range(substeps):
-                    finite = step(k, j, dt_total)
-                    if not finite:
-                        break
-            if finite:
-                record(k + 1)
-            else:  # the base pose is lost from here on
-                attitude_log[k + 1 :] = base_position[k + 1 :] = ee[k + 1 :] = np.nan
-                com_drift[k + 1 :] = np.nan
-                w_max = math.nan
-                break
+        for i in range(motion.finite_samples):
+            arm.configuration(phi[i], out=q)
+            q[:7] = motion.base_q[i]
+            base_position[i] = q[:3]
+            com_drift[i] = np.linalg.norm(pin.centerOfMass(model, data, q) - com0)
+            ee[i] = pin.updateFramePlacement(model, data, arm.ee_frame_id).translation
 
         clearance = _clearance_along(arm, plan, max_checks=collision_checks)
         deviation = np.linalg.norm(attitude_log, axis=1)
@@ -255,7 +303,7 @@ def replay_plan(plan: Plan, substeps: int = 1, collision_checks: int | None = No
     report.update(clearance)
     report.update(rate_limit_report(plan, arm))
     report["record_mismatches"] = record_mismatches(plan, arm, report)
-    report["non_finite"] = _null_non_finite(report)
+    report["non_finite"] = null_non_finite(report)
     return Replay(
         time=t.copy(),
         attitude_deviation=deviation,
@@ -268,7 +316,7 @@ def replay_plan(plan: Plan, substeps: int = 1, collision_checks: int | None = No
     )
 
 
-def _null_non_finite(report: dict) -> list[str]:
+def null_non_finite(report: dict) -> list[str]:
     """Replace every non-finite number of ``report`` by None (in lists too); return their keys."""
     keys = []
     for key, value in report.items():

@@ -28,6 +28,7 @@ from hdc_pin.timing.export import (
     read_csv,
     read_json,
     read_ros2,
+    read_rosbag2,
     samples_of_plan,
     time_from_start,
     yaml_float,
@@ -39,7 +40,7 @@ SCENARIOS = ("paper_planar3", "paper_planar3_xi", "ur5_satellite", "panda_satell
 #: ROS 2 stores time_from_start in whole nanoseconds.
 NANOSECOND = 1e-9
 
-READERS = {"csv": read_csv, "ros2": read_ros2, "json": read_json}
+READERS = {"csv": read_csv, "ros2": read_ros2, "json": read_json, "rosbag2": read_rosbag2}
 
 
 @pytest.fixture(scope="module", params=SCENARIOS)
@@ -90,7 +91,7 @@ def test_exports_round_trip_within_limits(timed_plan, tmp_path, fmt):
     original = samples_of_plan(plan)
     back = READERS[fmt](out)
     assert back.joint_names == plan.joints
-    exact = 0.0 if fmt != "ros2" else NANOSECOND  # ROS 2 rounds times to the nanosecond
+    exact = 0.0 if fmt not in ("ros2", "rosbag2") else NANOSECOND  # ROS 2 rounds times to the nanosecond
     assert np.max(np.abs(back.time - original.time)) <= exact
     assert np.all(np.diff(back.time) > 0)
     for key in ("positions", "velocities", "accelerations", "base_position", "base_orientation_xyzw"):
@@ -141,7 +142,8 @@ def test_export_bad_inputs(tmp_path, capfd, planar_plan):
     assert main(["retime", str(planar_plan), "--out", str(timed)]) == 0
     for fmt in FORMATS:
         exit_2(capfd, ["export", timed, "--format", fmt, "--out", timed], "is an input file (the plan file)", out)
-        exit_2(capfd, ["export", timed, "--format", fmt, "--out", out], "is a folder", out)
+        if fmt != "rosbag2":  # a bag is a new folder (tests/test_rosbag.py)
+            exit_2(capfd, ["export", timed, "--format", fmt, "--out", out], "is a folder", out)
     (out / "t.base.yaml").mkdir()  # the base track's name is taken: nothing at all is written
     exit_2(capfd, ["export", timed, "--format", "ros2", "--out", out / "t.yaml"], "t.base.yaml: is a folder", out)
     doc = json.loads(timed.read_text())

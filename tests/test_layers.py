@@ -29,7 +29,7 @@ LAYERS = (
     ("timing", "timing.limits"),
     ("robot", "task", "scenario"),
     ("planfile", "planfile.format", "planfile.read"),
-    ("verify", "timing.retime"),
+    ("verify", "timing.retime", "timing.interpolation"),
     ("planfile.document", "planfile.retimed", "timing.export"),
     ("problem",),
     ("planfile.write",),

@@ -32,6 +32,13 @@ def add_parsers(sub) -> None:
         help="exit 1 if a joint velocity exceeds the URDF's limit, also for a plan not timed under limits "
         "(a timed plan is always checked)",
     )
+    p.add_argument(
+        "--interpolation",
+        help="linear, cubic or quintic: also replay the timed plan's points as a ROS 2 joint_trajectory_controller "
+        "interpolates them (controller_* keys; --max-attitude-deviation applies to them too)",
+    )
+    p.add_argument("--rate", type=float, help="the controller's update rate [Hz] (default 100; with --interpolation)")
+    p.add_argument("--point-spacing", type=float, help="replay the points 'export --point-spacing' writes [s] (default: every sample)")
     p.set_defaults(run=run_verify)
 
     p = sub.add_parser("replay", help="meshcat replay: live in the browser, or a self-contained HTML file")
@@ -54,15 +61,27 @@ def add_parsers(sub) -> None:
 def run_verify(args: argparse.Namespace) -> int:
     """``hdc-pin verify``: print the replay report (JSON); exit 1 when a check fails."""
     from ..planfile.format import load_plan
-    from ..verify import COLLISION_RESOLUTION, replay_plan
+    from ..verify import COLLISION_RESOLUTION, null_non_finite, replay_plan
 
     check_count("--substeps", args.substeps, 1, MAX_SUBSTEPS)
     check_threshold("--max-attitude-deviation", args.max_attitude_deviation)
     check_threshold("--max-position-error", args.max_position_error)
     if args.min_clearance is not None and not (math.isfinite(args.min_clearance) and args.min_clearance <= COLLISION_RESOLUTION):
         raise ScenarioError("--min-clearance", f"must be finite and <= {COLLISION_RESOLUTION} m, got {args.min_clearance}")
+    if args.interpolation is None and (args.rate is not None or args.point_spacing is not None):
+        raise ScenarioError("--rate" if args.rate is not None else "--point-spacing", "needs --interpolation linear, cubic or quintic")
     plan = load_plan(args.plan)
+    controller = None
+    if args.interpolation is not None:
+        from ..timing.interpolation import DEFAULT_RATE, check_plan_under_controller
+
+        rate = DEFAULT_RATE if args.rate is None else args.rate
+        controller = check_plan_under_controller(plan, args.interpolation, rate, args.point_spacing, args.substeps)
     report = replay_plan(plan, substeps=args.substeps).report
+    if controller is not None:
+        report.update(controller)
+        report["non_finite"] += null_non_finite(controller)  # the others are None already
+        report.update(controller)
     print(json.dumps(report, indent=2, allow_nan=False))  # non-finite figures are null (listed in non_finite)
 
     def exceeds(value: float | None, limit: float | None) -> bool:
@@ -74,6 +93,7 @@ def run_verify(args: argparse.Namespace) -> int:
         bool(report["non_finite"])
         or bool(report["record_mismatches"])
         or exceeds(report["attitude_deviation_max"], args.max_attitude_deviation)
+        or (controller is not None and exceeds(report["controller_attitude_deviation_max"], args.max_attitude_deviation))
         or exceeds(report["end_effector_error_to_goal"], args.max_position_error)
         or (args.min_clearance is not None and closest is not None and not closest >= args.min_clearance)
         or (not report["rate_limits_held"] and (report["rate_limits_claimed"] or args.check_rate_limits))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from .args import figure, parse_numbers
@@ -19,11 +20,26 @@ def add_parsers(sub) -> None:
     )
     p.set_defaults(run=run_retime)
 
-    p = sub.add_parser("export", help="export a timed plan: CSV, ROS 2 JointTrajectory YAML (+ base track), or JSON")
+    p = sub.add_parser("export", help="export a timed plan: CSV, ROS 2 JointTrajectory YAML (+ base track), JSON, or a ROS 2 bag (MCAP)")
     p.add_argument("plan", type=Path)
-    p.add_argument("--format", required=True, help="csv, ros2 or json")
-    p.add_argument("--out", required=True, type=Path, help="file to write (ros2: also <stem>.base.yaml next to it)")
+    p.add_argument("--format", required=True, help="csv, ros2, json or rosbag2")
+    p.add_argument("--out", required=True, type=Path, help="file to write (ros2: also <stem>.base.yaml next to it; rosbag2: a new folder)")
+    p.add_argument("--point-spacing", type=float, help="export points at most about this far apart [s] (default: every sample)")
+    p.add_argument(
+        "--max-attitude-deviation",
+        type=float,
+        help="bound on the attitude deviation the controller's interpolation of the points causes [rad] (default 1e-6); "
+        "without --point-spacing: export the sparsest points that hold it",
+    )
+    add_controller_arguments(p, "the controller the points are checked for")
     p.set_defaults(run=run_export)
+
+
+def add_controller_arguments(p, what: str, interpolation_default: str | None = "quintic") -> None:
+    """``--interpolation`` and ``--rate``: the joint_trajectory_controller that interpolates the points."""
+    shown = f" (default {interpolation_default})" if interpolation_default else ""
+    p.add_argument("--interpolation", default=interpolation_default, help=f"linear, cubic or quintic: {what}'s splines{shown}")
+    p.add_argument("--rate", type=float, help=f"{what}'s update rate [Hz] (default 100)")
 
 
 def parse_accelerations(text: str) -> float | tuple[float, ...]:
@@ -54,9 +70,20 @@ def run_retime(args: argparse.Namespace) -> int:
 
 
 def run_export(args: argparse.Namespace) -> int:
-    """``hdc-pin export``: the files of a timed plan."""
-    from ..timing.export import export_plan
+    """``hdc-pin export``: the files of a timed plan; the points' spacing and controller deviation on stderr."""
+    from ..timing.export import Density, export_trajectory
+    from ..timing.interpolation import DEFAULT_RATE
 
-    for path in export_plan(args.plan, args.format, args.out):
+    rate = DEFAULT_RATE if args.rate is None else args.rate
+    density = Density(args.point_spacing, args.max_attitude_deviation, args.interpolation, rate)
+    done = export_trajectory(args.plan, args.format, args.out, density)
+    for path in done.files:
         print(f"wrote {path}")
+    choice = done.choice
+    asked = "every sample" if choice.spacing is None else f"point spacing {choice.spacing:.6g} s"
+    print(
+        f"export: {choice.points.size} points ({asked}, largest gap {choice.gap:.6g} s); {density.interpolation} "
+        f"controller at {rate:g} Hz: attitude deviation {choice.deviation:.3g} rad (bound {done.bound:g} rad)",
+        file=sys.stderr,
+    )
     return 0

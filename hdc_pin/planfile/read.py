@@ -116,6 +116,25 @@ def declared_acceleration_limits(plan: Plan) -> np.ndarray | None:
     return _per_joint_limits(plan, "max_acceleration")
 
 
+def require_timed(plan: Plan) -> None:
+    """Refuse a plan that is not timed under joint limits (what ``export`` and the controller check need).
+
+    A timed plan (``hdc-pin retime``, or ``planner.time_scaling = "limits"``) records
+    ``trajectory.joint_accelerations`` [rad/s^2] and ``robot.acceleration_limits``, and its
+    times [s] increase strictly.
+
+    Raises:
+        PlanFileError: Naming what is missing.
+    """
+    untimed = "it is not timed under joint limits; run 'hdc-pin retime' on it first"
+    if plan.joint_accelerations is None:
+        raise PlanFileError(plan.path, f"has no trajectory.joint_accelerations: {untimed}")
+    if recorded_acceleration_limits(plan) is None:
+        raise PlanFileError(plan.path, f"has no robot.acceleration_limits: {untimed}")
+    if plan.time.size > 1 and np.any(np.diff(plan.time) <= 0):
+        raise PlanFileError(plan.path, "trajectory.time does not increase strictly: a timed trajectory cannot be exported")
+
+
 def _per_joint_limits(plan: Plan, key: str) -> np.ndarray | None:
     """``robot.<key>``: one finite number > 0 per planned joint [rad/s^2], or None when absent."""
     raw = plan.data["robot"].get(key)

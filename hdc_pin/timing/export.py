@@ -49,6 +49,23 @@ Formats:
     ``{"format": "hdc-pin-trajectory", "version": 1, "units": {...},
     "frames": {...}, "joint_names", "time", "positions", "velocities",
     "accelerations", "base_position", "base_orientation_xyzw"}``.
+``rosbag2``
+    ``DIR``, a new folder: a ROS 2 bag with MCAP storage holding
+    ``/robot_description``, ``/joint_trajectory`` (the points), and
+    ``/joint_states`` and ``/tf`` at every sample (:mod:`hdc_pin.timing.rosbag`).
+
+The points. A ``joint_trajectory_controller`` interpolates between the points
+it is given, and any interpolation that leaves the primitives' curves turns
+the base (:mod:`hdc_pin.timing.interpolation`). Every export is checked: its
+points are replayed as the controller would (``interpolation``, default
+``quintic``, the spline it uses on points with positions, velocities and
+accelerations; at ``rate``, default 100 Hz) and the attitude deviation must
+stay within ``bound`` [rad] (default 1e-6). The points are every sample, or
+with ``spacing`` [s] the samples :func:`~hdc_pin.timing.interpolation.point_indices`
+picks, or with only ``bound`` given the sparsest spacing that holds it
+(:func:`~hdc_pin.timing.interpolation.choose_spacing`). The CSV, JSON and
+YAML files and the bag's ``/joint_trajectory`` hold the points; the bag's
+``/joint_states`` and ``/tf`` every sample.
 """
 
 from __future__ import annotations
@@ -65,11 +82,14 @@ import numpy as np
 from ..exceptions import OutputError, PlanFileError, ScenarioError
 from ..files import check_output_file, write_outputs_together
 from ..planfile.format import Plan, load_plan
-from ..planfile.read import arm_of_plan, plan_file_inputs, recorded_acceleration_limits
+from ..planfile.read import arm_of_plan, plan_file_inputs, require_timed
 from ..timing.limits import require_velocity_limits
 from ..verify import rate_limit_report, refuse_mismatches
+from .interpolation import DEFAULT_INTERPOLATION, DEFAULT_MAX_DEVIATION, DEFAULT_RATE, SpacingChoice, check_interpolation
+from .interpolation import choose_spacing, evaluate_spacing
+from .rosbag import check_bag_folder, time_from_start, write_bag
 
-FORMATS = ("csv", "ros2", "json")
+FORMATS = ("csv", "ros2", "json", "rosbag2")
 JSON_FORMAT = "hdc-pin-trajectory"
 #: Name of the base's track in the multi-DOF trajectory and of the world frame.
 BASE_JOINT = "base"
@@ -107,6 +127,13 @@ class Samples:
     base_position: np.ndarray
     base_orientation_xyzw: np.ndarray
 
+    def select(self, indices: np.ndarray) -> Samples:
+        """The samples at ``indices`` (the exported points)."""
+        return Samples(
+            joint_names=self.joint_names,
+            **{k: getattr(self, k)[indices] for k in ("time", "positions", "velocities", "accelerations", "base_position", "base_orientation_xyzw")},
+        )
+
 
 def samples_of_plan(plan: Plan) -> Samples:
     """The samples of a timed plan, checked against its limits (see the module docstring).
@@ -117,13 +144,7 @@ def samples_of_plan(plan: Plan) -> Samples:
             samples break its limits, or its segment records disagree with them.
         ModelError: A planned joint without a URDF velocity limit.
     """
-    untimed = "it is not timed under joint limits; run 'hdc-pin retime' on it first"
-    if plan.joint_accelerations is None:
-        raise PlanFileError(plan.path, f"has no trajectory.joint_accelerations: {untimed}")
-    if recorded_acceleration_limits(plan) is None:
-        raise PlanFileError(plan.path, f"has no robot.acceleration_limits: {untimed}")
-    if plan.time.size > 1 and np.any(np.diff(plan.time) <= 0):
-        raise PlanFileError(plan.path, "trajectory.time does not increase strictly: a timed trajectory cannot be exported")
+    require_timed(plan)
     arm = arm_of_plan(plan)
     require_velocity_limits(arm, str(plan.urdf_path))
     report = rate_limit_report(plan, arm)
@@ -156,31 +177,118 @@ def base_track_path(out: str | Path) -> Path:
     return out.with_name(out.stem + ".base.yaml")
 
 
-def export_plan(plan: Plan | str | Path, fmt: str, out: str | Path) -> list[Path]:
-    """Export a timed plan (``hdc-pin export``); returns the files written.
+@dataclass(frozen=True)
+class Density:
+    """How dense the exported points must be (see the module docstring).
+
+    Attributes:
+        spacing: Point spacing [s] (None: every sample, or the sparsest that holds ``bound``
+            when ``bound`` is given).
+        bound: Largest attitude deviation of the controller's replay [rad] (None: the default 1e-6,
+            and then without ``spacing`` every sample is exported).
+        interpolation: ``linear``, ``cubic`` or ``quintic``.
+        rate: Controller rate [Hz].
+    """
+
+    spacing: float | None = None
+    bound: float | None = None
+    interpolation: str = DEFAULT_INTERPOLATION
+    rate: float = DEFAULT_RATE
+
+    def check(self) -> None:
+        """Refuse values that are not numbers in range (before any work).
+
+        Raises:
+            ScenarioError: Naming the option.
+        """
+        check_interpolation(self.interpolation, self.rate, 0.0)
+        if self.spacing is not None and not (math.isfinite(self.spacing) and self.spacing > 0):
+            raise ScenarioError("--point-spacing", f"must be a finite number > 0 [s], got {self.spacing}")
+        if self.bound is not None and not (math.isfinite(self.bound) and self.bound >= 0):
+            raise ScenarioError("--max-attitude-deviation", f"must be a finite number >= 0 [rad], got {self.bound}")
+
+
+@dataclass(frozen=True)
+class Export:
+    """Result of :func:`export_trajectory`: the files written, the points chosen and what they were checked with."""
+
+    files: list[Path]
+    choice: SpacingChoice
+    density: Density
+    bound: float
+
+
+def export_plan(plan: Plan | str | Path, fmt: str, out: str | Path, density: Density | None = None) -> list[Path]:
+    """Export a timed plan (``hdc-pin export``); returns the files written (see :func:`export_trajectory`)."""
+    return export_trajectory(plan, fmt, out, density).files
+
+
+def export_trajectory(plan: Plan | str | Path, fmt: str, out: str | Path, density: Density | None = None) -> Export:
+    """Export a timed plan (``hdc-pin export``): choose its points, check them, write the files.
 
     Raises:
-        ScenarioError: Unknown format.
-        PlanFileError: A plan that is not timed (see :func:`samples_of_plan`).
+        ScenarioError: Unknown format, a bad density option.
+        PlanFileError: A plan that is not timed (see :func:`samples_of_plan`), or whose points
+            turn the base by more than the bound under the controller's interpolation.
         OutputError: An output that cannot be written or would overwrite an input (checked first).
     """
     if fmt not in FORMATS:
         raise ScenarioError("--format", f"unknown format {fmt!r}; known: {', '.join(FORMATS)}")
+    density = density or Density()
+    density.check()
     plan = plan if isinstance(plan, Plan) else load_plan(plan)
     samples = samples_of_plan(plan)
+    check_interpolation(density.interpolation, density.rate, float(samples.time[-1] - samples.time[0]))
     inputs = plan_file_inputs(plan)
+    if fmt in ("ros2", "rosbag2"):
+        check_joint_names(samples.joint_names, plan.path)
     if fmt == "ros2":
         base = base_track_path(out)
         check_output_file(base, inputs + [("the joint trajectory", Path(out))])
         _check_base_track_free(base)
-        inputs = inputs + [("the base track", base)]
-        check_joint_names(samples.joint_names, plan.path)
-        outputs = {Path(out): ros2_joint_yaml(samples), base: ros2_base_yaml(samples)}
+        check_output_file(out, inputs + [("the base track", base)])
+    elif fmt == "rosbag2":
+        check_bag_folder(out, inputs)
     else:
-        outputs = {Path(out): to_csv(samples) if fmt == "csv" else to_json(samples)}
-    check_output_file(out, inputs)
+        check_output_file(out, inputs)
+    arm = arm_of_plan(plan)
+    choice, bound = _points(plan, arm, samples, density)
+    points = samples.select(choice.points)
+    if fmt == "rosbag2":
+        write_bag(out, points, samples, dict(arm.locked_joints), arm.urdf_text)
+        return Export([Path(out)], choice, density, bound)
+    if fmt == "ros2":
+        outputs = {Path(out): ros2_joint_yaml(points), base: ros2_base_yaml(points)}
+    else:
+        outputs = {Path(out): to_csv(points) if fmt == "csv" else to_json(points)}
     write_outputs_together(outputs, "the export")
-    return list(outputs)
+    return Export(list(outputs), choice, density, bound)
+
+
+def _points(plan: Plan, arm, samples: Samples, density: Density) -> tuple[SpacingChoice, float]:
+    """The exported points of ``density`` and the bound they hold (see the module docstring).
+
+    Raises:
+        PlanFileError: No points hold the bound (even every sample, or the spacing asked for).
+    """
+    bound = DEFAULT_MAX_DEVIATION if density.bound is None else density.bound
+    arrays = (samples.time, samples.positions, samples.velocities, samples.accelerations, plan.segment_index)
+    how = f"a {density.interpolation} controller at {density.rate:g} Hz"
+    if density.bound is not None and density.spacing is None:
+        choice = choose_spacing(arm, *arrays, density.interpolation, density.rate, bound)
+        if choice is not None:
+            return choice, bound
+        choice = evaluate_spacing(arm, *arrays, None, density.interpolation, density.rate)
+    else:
+        choice = evaluate_spacing(arm, *arrays, density.spacing, density.interpolation, density.rate)
+        if choice.deviation <= bound:
+            return choice, bound
+    which = "every sample as a point" if choice.spacing is None else f"points every {choice.spacing:g} s (--point-spacing)"
+    raise PlanFileError(
+        plan.path,
+        f"with {which}, {how} turns the base by {choice.deviation:.3g} rad, more than the bound {bound:g} rad "
+        "(--max-attitude-deviation); choose a smaller --point-spacing, a higher --rate or a looser bound",
+    )
 
 
 def _check_base_track_free(base: Path) -> None:
@@ -312,12 +420,6 @@ def _yaml_list(values) -> str:
     return "[" + ", ".join(yaml_float(v) for v in values) + "]"
 
 
-def time_from_start(t: float) -> tuple[int, int]:
-    """``(sec, nanosec)`` of a time [s], rounded to the nanosecond."""
-    total = round(t * 1e9)
-    return total // 1_000_000_000, total % 1_000_000_000
-
-
 def _header(frame: str) -> list[str]:
     return ["header:", "  stamp: {sec: 0, nanosec: 0}", f"  frame_id: '{frame}'"]
 
@@ -389,4 +491,36 @@ def read_ros2(path: str | Path) -> Samples:
         accelerations=np.array([p["accelerations"] for p in points], dtype=float),
         base_position=np.array([[t["translation"][c] for c in "xyz"] for t in poses], dtype=float),
         base_orientation_xyzw=np.array([[t["rotation"][c] for c in "xyzw"] for t in poses], dtype=float),
+    )
+
+
+def read_rosbag2(path: str | Path) -> Samples:
+    """Read a ``rosbag2`` export's points back with ``rosbags``: ``/joint_trajectory``, and the base pose of
+    the ``/tf`` message stamped at each point's time (each point is a plan sample)."""
+    from rosbags.rosbag2 import Reader
+
+    from .rosbag import STAMP_ORIGIN_NS, typestore
+
+    store = typestore()
+    poses: dict[int, tuple[list[float], list[float]]] = {}
+    with Reader(path) as reader:
+        for connection, _, raw in reader.messages():
+            message = store.deserialize_cdr(raw, connection.msgtype)
+            if connection.topic == "/joint_trajectory":
+                trajectory = message
+            elif connection.topic == "/tf":
+                tf = message.transforms[0]
+                stamp = tf.header.stamp.sec * 1_000_000_000 + tf.header.stamp.nanosec - STAMP_ORIGIN_NS
+                r, x = tf.transform.rotation, tf.transform.translation
+                poses[stamp] = ([x.x, x.y, x.z], [r.x, r.y, r.z, r.w])
+    points = trajectory.points
+    stamps = [p.time_from_start.sec * 1_000_000_000 + p.time_from_start.nanosec for p in points]
+    return Samples(
+        joint_names=tuple(trajectory.joint_names),
+        time=np.array(stamps, dtype=float) / 1e9,
+        positions=np.array([p.positions for p in points], dtype=float),
+        velocities=np.array([p.velocities for p in points], dtype=float),
+        accelerations=np.array([p.accelerations for p in points], dtype=float),
+        base_position=np.array([poses[s][0] for s in stamps], dtype=float),
+        base_orientation_xyzw=np.array([poses[s][1] for s in stamps], dtype=float),
     )
