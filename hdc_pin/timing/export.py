@@ -85,8 +85,15 @@ from ..planfile.format import Plan, load_plan
 from ..planfile.read import arm_of_plan, plan_file_inputs, require_timed
 from ..timing.limits import require_velocity_limits
 from ..verify import rate_limit_report, refuse_mismatches
-from .interpolation import DEFAULT_INTERPOLATION, DEFAULT_MAX_DEVIATION, DEFAULT_RATE, SpacingChoice, check_interpolation
-from .interpolation import choose_spacing, evaluate_spacing
+from .interpolation import (
+    DEFAULT_INTERPOLATION,
+    DEFAULT_MAX_DEVIATION,
+    DEFAULT_RATE,
+    SpacingChoice,
+    check_interpolation,
+    choose_spacing,
+    evaluate_spacing,
+)
 from .rosbag import check_bag_folder, time_from_start, write_bag
 
 FORMATS = ("csv", "ros2", "json", "rosbag2")

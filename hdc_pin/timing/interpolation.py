@@ -113,7 +113,7 @@ def spline_states(knots: np.ndarray, P: np.ndarray, V: np.ndarray, A: np.ndarray
     k = np.clip(np.searchsorted(knots, t[inside], side="right") - 1, 0, M - 2)
     T = (knots[k + 1] - knots[k])[:, None]
     tau = t[inside][:, None] - knots[k][:, None]
-    p0, p1, D = P[k], P[k + 1], P[k + 1] - P[k]
+    p0, D = P[k], P[k + 1] - P[k]
     if kind == "linear":
         pos[inside], vel[inside] = p0 + D * tau / T, D / T
         return pos, vel
