@@ -126,7 +126,7 @@ def test_bag_points_follow_the_spacing(timed_plans, tmp_path):
     out = tmp_path / "bag"
     argv = ["export", str(timed_plans["planar"]), "--format", "rosbag2", "--out", str(out), "--point-spacing", "0.4"]
     assert main(argv + ["--max-attitude-deviation", "1e-2"]) == 0
-    chosen = point_indices(plan.time, plan.segment_index, 0.4)
+    chosen = point_indices(plan.time, plan.segment_index, 0.4, plan.joint_velocities)
     switches = np.flatnonzero(np.diff(plan.segment_index)) + 1
     assert set(switches) <= set(chosen) and 5 < chosen.size < samples.time.size // 3
     store = typestore()

@@ -40,11 +40,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _join_negative_values(argv: Sequence[str]) -> list[str]:
-    """``--segments -3:1.1,...`` -> ``--segments=-3:1.1,...`` (argparse would take it for an option)."""
+    """``--segments -3:1.1,...`` -> ``--segments=-3:1.1,...`` (argparse would take it for an option; also
+    ``--rate -inf`` and the other number flags whose bad values are reported by name)."""
     out: list[str] = []
     it = iter(argv)
     for arg in it:
-        if arg in ("--segments", "--target"):
+        if arg in ("--segments", "--target", "--rate", "--point-spacing", "--max-attitude-deviation"):
             value = next(it, None)
             out.append(arg if value is None else f"{arg}={value}")
         else:

@@ -97,17 +97,17 @@ def spline_states(knots: np.ndarray, P: np.ndarray, V: np.ndarray, A: np.ndarray
 
     Returns:
         ``(positions, velocities)``, each (K, n). Before the first point: the first point;
-        from the last point on: the last point with velocity 0 for ``linear`` (no
-        velocity given), its own velocity otherwise.
+        from the last point on: the last point (held), with velocity 0 for ``linear`` (no
+        velocity given; so a tick at the end commands rest), its own velocity otherwise.
     """
     t = np.asarray(t, dtype=float)
     M = knots.size
     pos = np.repeat(P[-1:], t.size, axis=0).astype(float)
     vel = np.zeros_like(pos) if kind == "linear" else np.repeat(V[-1:], t.size, axis=0).astype(float)
-    before = t <= knots[0]
+    before = t < knots[0]
     pos[before] = P[0]
     vel[before] = 0.0 if kind == "linear" else V[0]
-    inside = ~before & (t < knots[-1])
+    inside = (t >= knots[0]) & (t < knots[-1])
     if M < 2 or not inside.any():
         return pos, vel
     k = np.clip(np.searchsorted(knots, t[inside], side="right") - 1, 0, M - 2)
@@ -183,13 +183,20 @@ def replay_controller(arm: FloatingArm, time, P, V, A, kind: str, rate: float, s
     return ControllerReplay(ticks, pos, vel, motion.attitude_log(), motion.base_angular_velocity_max)
 
 
-def point_indices(time: np.ndarray, segment_index: np.ndarray, spacing: float | None) -> np.ndarray:
-    """The samples exported as points for a point ``spacing`` [s] (None: every sample); see the module docstring."""
+def point_indices(time: np.ndarray, segment_index: np.ndarray, spacing: float | None, velocities: np.ndarray | None = None) -> np.ndarray:
+    """The samples exported as points for a point ``spacing`` [s] (None: every sample); see the module docstring.
+
+    A segment's ends are its first sample and the next segment's first one. A timed plan
+    shares the switch sample, at rest, between the two segments (it is tagged with the
+    later one); where the first sample of a segment is not at rest (``velocities`` [rad/s]
+    not all zero there, or not given) the last sample of the segment before is kept too.
+    """
     N = time.size
     if spacing is None or N <= 2:
         return np.arange(N)
     change = np.flatnonzero(np.diff(segment_index) != 0)
-    ends = np.unique(np.concatenate([[0, N - 1], change, change + 1]))
+    moving = np.ones(change.size, dtype=bool) if velocities is None else np.any(velocities[change + 1] != 0, axis=1)
+    ends = np.unique(np.concatenate([[0, N - 1], change[moving], change + 1]))
     keep = [ends]
     for a, b in zip(ends[:-1], ends[1:]):
         m = math.ceil((time[b] - time[a]) / spacing - 1e-9)
@@ -240,7 +247,7 @@ class SpacingChoice:
 
 def evaluate_spacing(arm: FloatingArm, time, P, V, A, segment_index, spacing: float | None, kind: str, rate: float) -> SpacingChoice:
     """The points of ``spacing`` and the attitude deviation [rad] of their controller replay (NaN: not finite)."""
-    points = point_indices(np.asarray(time, float), np.asarray(segment_index), spacing)
+    points = point_indices(np.asarray(time, float), np.asarray(segment_index), spacing, V)
     replay = replay_controller(arm, time[points], P[points], V[points], A[points], kind, rate)
     gap = float(np.max(np.diff(time[points]))) if points.size > 1 else 0.0
     return SpacingChoice(points, spacing, gap, replay.attitude_deviation_max)
@@ -292,6 +299,6 @@ def check_plan_under_controller(plan: Plan, kind: str, rate: float, spacing: flo
     check_interpolation(kind, rate, float(plan.time[-1] - plan.time[0]))
     arm = arm_of_plan(plan)
     t, P, V, A = plan.time, plan.joints_path, plan.joint_velocities, plan.joint_accelerations
-    points = point_indices(t, plan.segment_index, spacing)
+    points = point_indices(t, plan.segment_index, spacing, V)
     replay = replay_controller(arm, t[points], P[points], V[points], A[points], kind, rate, substeps)
     return controller_report(replay, t, P, V, points, kind, rate)
