@@ -84,7 +84,7 @@ def nanoseconds(t) -> np.ndarray:
 
 def time_from_start(t: float) -> tuple[int, int]:
     """``(sec, nanosec)`` of a time [s], rounded to the nanosecond."""
-    total = round(t * 1e9)
+    total = int(nanoseconds(t))
     return total // _NS, total % _NS
 
 
