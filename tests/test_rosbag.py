@@ -166,6 +166,8 @@ def test_bag_bad_outputs_and_options(timed_plans, tmp_path, capfd, planar_plan):
     before = snapshot(out)
     assert main(["export", str(timed), "--format", "rosbag2", "--out", str(out / "b")]) == 0  # then it is written
     assert snapshot(out) != before and (out / "b" / "b.mcap").is_file()
+    assert main(["export", str(timed), "--format", "rosbag2", "--out", str(out / "new" / "folders" / "c")]) == 0
+    assert (out / "new" / "folders" / "c" / "c.mcap").is_file()
     assert not [p for p in out.iterdir() if p.name.startswith(".")]  # no staging folder left
 
 

@@ -217,6 +217,7 @@ def write_bag(out: str | Path, points: Samples, states: Samples, locked: dict[st
     stamps = STAMP_ORIGIN_NS + nanoseconds(states.time)
     staging = None
     try:
+        out.parent.mkdir(parents=True, exist_ok=True)  # as every output's folder (hdc_pin.files)
         staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent))
         writer = Writer(staging / out.name, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
         writer.open()
@@ -238,6 +239,8 @@ def write_bag(out: str | Path, points: Samples, states: Samples, locked: dict[st
                 put("/tf", stamp, tf_message(store, int(stamp), child, states.base_position[k], states.base_orientation_xyzw[k]))
         finally:
             writer.close()
+        if out.exists() or out.is_symlink():  # appeared while the bag was written: never replaced
+            raise OutputError(out, "appeared while the bag was being written; nothing was written")
         os.rename(staging / out.name, out)
     except OSError as e:
         raise OutputError(out, f"cannot write the bag ({e.strerror or e}); nothing was written") from e
