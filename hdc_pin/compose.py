@@ -162,6 +162,25 @@ def _read_xml(urdf: str | os.PathLike, source: str, what: str, label: str = "") 
     return root
 
 
+def relocatable_urdf_text(urdf_text: str, folder: Path) -> str:
+    """URDF text that names the same mesh files from any folder: relative (and ``file://``) mesh
+    paths made absolute against ``folder``, the URDF's own folder; ``package://`` names kept.
+
+    The text is returned unchanged when it names no relative mesh (or is not XML).
+    """
+    try:
+        root = ET.fromstring(urdf_text)
+    except ET.ParseError:
+        return urdf_text
+    meshes = [m for m in root.iter("mesh") if m.get("filename") and "://" not in m.get("filename", "").removeprefix("file://")]
+    meshes = [m for m in meshes if m.get("filename").startswith("file://") or not Path(m.get("filename")).is_absolute()]
+    if not meshes:
+        return urdf_text
+    for mesh in meshes:
+        mesh.set("filename", _resolve_mesh(mesh.get("filename"), Path(folder).resolve(), ()))
+    return ET.tostring(root, encoding="unicode") + "\n"
+
+
 def mesh_files(urdf_text: str, folder: Path | None) -> list[Path]:
     """The mesh files a URDF names (relative ones against ``folder``; ``package://`` names left out)."""
     try:

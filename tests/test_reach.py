@@ -86,7 +86,7 @@ def _read_csv(path: Path) -> list[dict]:
             return text == "true"
         if key in ("index", "seed", "segments", "evaluations"):
             return int(text)
-        if key in ("stop", "mode", "failure", "plan"):
+        if key in ("stop", "mode", "failure", "plan", "class", "reason"):
             return text
         return float(text)
 

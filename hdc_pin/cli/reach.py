@@ -27,7 +27,9 @@ def add_reach_parser(sub) -> None:
     """The ``reach`` subcommand."""
     p = sub.add_parser("reach", help="reactionless reachability map: plan many goals in parallel (local processes or Dask)")
     p.add_argument("scenario", type=Path)
-    p.add_argument("--out", required=True, type=Path, help="map folder: results.csv, plans/, map.png, map.html (resumed if it holds this map)")
+    p.add_argument(
+        "--out", required=True, type=Path, help="map folder: results.csv, results.parquet, plans/, map.png, map.html (resumed if it holds this map)"
+    )
     goals = p.add_argument_group("goals (give one of --grid, --radius, --targets)")
     goals.add_argument("--grid", type=float, metavar="SPACING", help="grid of this spacing [m] around the start end effector")
     goals.add_argument("--extent", metavar="E[,EY[,EZ]]", help="--grid: half-widths of the grid [m] (one for every axis, or per axis)")
@@ -159,7 +161,7 @@ def run_reach(args: argparse.Namespace) -> int:
     cancelled some (rerun to finish), 2 on bad input, 130 on Ctrl-C (or SIGTERM, SIGHUP)."""
     from ..problem import Problem
     from ..reachability.map import reach
-    from ..reachability.store import TABLE
+    from ..reachability.store import PARQUET, TABLE
     from ..scenario import load_task
 
     check_count("--seed", args.seed, 0)
@@ -193,13 +195,17 @@ def run_reach(args: argparse.Namespace) -> int:
             f"planned {len(table.replanned)} goals again whose row files disagreed with the map "
             f"(first: {table.replanned[0]})"
         )
+    if table.classified:
+        print(f"classified {table.classified} goals of a map made before the classes (kinematic check; not planned again)")
     reached = sum(r["reached"] is True for r in table.rows)
     failed = sum(r["stop"] == "failed" for r in table.rows)
     print(
         f"{len(table)} goals ({table.resumed} done before this run), {reached} reached ({100 * reached / max(len(table), 1):.0f} %), "
         f"{failed} failed, on {where}"
     )
-    print(f"wrote {args.out / TABLE}")
+    counts = table.class_counts
+    print("classes: " + ", ".join(f"{n} {name.replace('_', ' ')}" for name, n in counts.items()))
+    print(f"wrote {args.out / TABLE} and {args.out / PARQUET}")
     missing = len(goal_set) - len(table)
     if missing:  # a cluster that cancelled goals: they are planned by the next run
         print(f"{missing} of {len(goal_set)} goals were not planned (cancelled by the cluster): rerun the command to finish the map")

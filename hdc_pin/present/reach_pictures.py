@@ -1,9 +1,11 @@
 """Pictures of a reachability map: a PNG figure (matplotlib, Agg) and the offline meshcat view.
 
-:func:`figure_map` draws the goals: reached ones as filled dots coloured by
-the plan's joint arc [rad] (or the planner's wall time [s]), goals not
-reached as grey rings, goals that failed (raised) as red crosses, and the
-start end effector as a black star. A planar arm gets one x-y panel; a
+:func:`figure_map` draws the goals by class (column ``class``,
+:func:`goal_classes`): reached ones as filled dots coloured by the plan's
+joint arc [rad] (or the planner's wall time [s]), goals the planner did not
+reach though they are in the kinematic workspace as grey rings, goals
+outside it (``kinematically_unreachable``) as small black squares, goals
+that failed (raised) as red crosses, and the start end effector as a black star. A planar arm gets one x-y panel; a
 spatial arm gets three slices through the start end effector (x-y at its z,
 x-z at its y, y-z at its x; the goals within ``slice_half_width`` of each
 plane), or, for goals that are not a grid, the three projections.
@@ -35,9 +37,17 @@ from .scene import ROOT_NODE, build_scene, recorded_html, recording_visualizer
 
 FIGURE = "map.png"
 VIEW = "map.html"
-#: Colours of the goals not reached and of the goals that failed (RGB in [0, 1]).
+#: Colours of the goals not reached, kinematically unreachable and failed (RGB in [0, 1]).
 NOT_REACHED_COLOUR = (0.62, 0.62, 0.62)
+UNREACHABLE_COLOUR = (0.08, 0.08, 0.08)
 FAILED_COLOUR = (0.85, 0.1, 0.1)
+#: The classes of goals drawn, with their labels in the legends.
+CLASS_LABELS = {
+    "reached": "reached",
+    "not_reached": "not reached (in the kinematic workspace)",
+    "kinematically_unreachable": "kinematically unreachable",
+    "failed": "failed",
+}
 #: Colour map of the reached goals.
 COLOUR_MAP = "viridis"
 
@@ -48,15 +58,29 @@ def _values(table, colour_by: str) -> np.ndarray:
     return np.array([np.nan if v is None else float(v) for v in table.column(colour_by)])
 
 
+def goal_classes(table) -> np.ndarray:
+    """(k,) class of each goal: its ``class``, or for a row without one (an older map) ``reached``,
+    ``failed`` (``stop = "failed"``) or ``not_reached``."""
+    out = []
+    for row in table.rows:
+        cls = row.get("class")
+        if cls is None:
+            cls = "reached" if row.get("reached") else "failed" if row.get("stop") == "failed" else "not_reached"
+        out.append(cls)
+    return np.array(out, dtype=object)
+
+
 def goal_colours(table, colour_by: str = "arc") -> np.ndarray:
-    """(k, 3) RGB colour of each goal: the colour map over ``colour_by`` if reached, grey if not, red if failed."""
+    """(k, 3) RGB colour of each goal: the colour map over ``colour_by`` if reached, grey if not reached,
+    near-black if kinematically unreachable, red if failed."""
     from matplotlib import colormaps
 
     values = _values(table, colour_by)
-    reached = np.array(table.column("reached"), dtype=bool)
-    failed = np.array([s == "failed" for s in table.column("stop")], dtype=bool)
+    classes = goal_classes(table)
+    reached = classes == "reached"
     colours = np.tile(NOT_REACHED_COLOUR, (len(table), 1))
-    colours[failed] = FAILED_COLOUR
+    colours[classes == "failed"] = FAILED_COLOUR
+    colours[classes == "kinematically_unreachable"] = UNREACHABLE_COLOUR
     if reached.any():
         lo, hi = np.nanmin(values[reached]), np.nanmax(values[reached])
         scaled = (values[reached] - lo) / (hi - lo) if hi > lo else np.full(reached.sum(), 0.5)
@@ -83,8 +107,9 @@ def figure_map(table, path: str | Path, *, colour_by: str = "arc", slice_half_wi
     points = table.goals
     start = np.asarray(table.start)
     values = _values(table, colour_by)
-    reached = np.array(table.column("reached"), dtype=bool)
-    failed = np.array([s == "failed" for s in table.column("stop")], dtype=bool)
+    classes = goal_classes(table)
+    reached, failed = classes == "reached", classes == "failed"
+    unreachable = classes == "kinematically_unreachable"
     views = [(0, 1)] if table.planar else [(0, 1), (0, 2), (1, 2)]
     fig = Figure(figsize=(5.6 * len(views) + 0.8, 5.2), layout="constrained")
     FigureCanvasAgg(fig)
@@ -100,8 +125,10 @@ def figure_map(table, path: str | Path, *, colour_by: str = "arc", slice_half_wi
             shown = np.abs(points[:, other] - start[other]) <= slice_half_width
             title = f"slice {names[other]} = {start[other]:.3f} m"
         a, b = view
-        sel = shown & ~reached & ~failed
-        ax.scatter(points[sel, a], points[sel, b], s=28, facecolors="none", edgecolors=[NOT_REACHED_COLOUR], label="not reached")
+        sel = shown & (classes == "not_reached")
+        ax.scatter(points[sel, a], points[sel, b], s=28, facecolors="none", edgecolors=[NOT_REACHED_COLOUR], label=CLASS_LABELS["not_reached"])
+        sel = shown & unreachable
+        ax.scatter(points[sel, a], points[sel, b], s=16, marker="s", color=[UNREACHABLE_COLOUR], label=CLASS_LABELS["kinematically_unreachable"])
         sel = shown & failed
         ax.scatter(points[sel, a], points[sel, b], s=30, marker="x", color=[FAILED_COLOUR], label="failed")
         sel = shown & reached
@@ -112,11 +139,15 @@ def figure_map(table, path: str | Path, *, colour_by: str = "arc", slice_half_wi
         ax.set_aspect("equal", adjustable="datalim")
         ax.set_title(f"{title}: {int((shown & reached).sum())}/{int(shown.sum())} reached")
         ax.grid(True, alpha=0.3)
-        if k == 0:
-            ax.legend(loc="best", fontsize=8)
+        if k == 0:  # below the panels: over them it would hide goals
+            fig.legend(*ax.get_legend_handles_labels(), loc="outside lower center", ncols=3, fontsize=8)
     label = "joint arc of the plan [rad]" if colour_by == "arc" else "planner wall time [s]"
     fig.colorbar(ScalarMappable(norm=norm, cmap=COLOUR_MAP), ax=fig.axes, label=label, shrink=0.85)
-    fig.suptitle(f"reactionless reachability: {int(reached.sum())} of {len(table)} goals reached")
+    fig.suptitle(
+        f"reactionless reachability: {int(reached.sum())} of {len(table)} goals reached\n"
+        f"{int((classes == 'not_reached').sum())} not reached, {int(unreachable.sum())} kinematically unreachable"
+        + (f", {int(failed.sum())} failed" if failed.any() else "")
+    )
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png", dpi=dpi)
     path = Path(path)
@@ -125,14 +156,24 @@ def figure_map(table, path: str | Path, *, colour_by: str = "arc", slice_half_wi
 
 
 def map_legend_html(table, colour_by: str = "arc") -> str:
-    """The legend of the HTML view: counts and what the colours mean."""
-    reached = sum(bool(r) for r in table.column("reached"))
-    failed = sum(s == "failed" for s in table.column("stop"))
+    """The legend of the HTML view: a swatch and the count of every class, what the colours mean."""
+    from matplotlib import colormaps
+
+    classes = goal_classes(table)
     what = "joint arc" if colour_by == "arc" else "planner wall time"
-    return html.escape(
-        f"{reached} of {len(table)} goals reached without disturbing the attitude (coloured by {what}, "
-        f"{COLOUR_MAP}: low dark, high yellow); grey: not reached; red: failed ({failed}). The arm at its start."
-    )
+    ramp = ", ".join(f"rgb({r},{g},{b})" for r, g, b in (np.array(colormaps[COLOUR_MAP]([0.0, 0.5, 1.0]))[:, :3] * 255).astype(int))
+    colour = {"not_reached": NOT_REACHED_COLOUR, "kinematically_unreachable": UNREACHABLE_COLOUR, "failed": FAILED_COLOUR}
+    items = []
+    for cls, label in CLASS_LABELS.items():
+        if cls == "reached":
+            style = f"background: linear-gradient(to right, {ramp}); width: 28px"
+            label = f"{label} without disturbing the attitude (by {what}: low dark, high yellow)"
+        else:
+            r, g, b = (int(255 * c) for c in colour[cls])
+            style = f"background: rgb({r},{g},{b})"
+        count = int((classes == cls).sum())
+        items.append(f'<span class="swatch" style="{style}; height: 8px"></span>{html.escape(label)}: {count}')
+    return f"<b>{len(table)} goals</b>, the arm at its start:<br>" + "<br>".join(items)
 
 
 def write_map_pictures(

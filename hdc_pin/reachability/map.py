@@ -32,6 +32,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..compose import relocatable_urdf_text
+from ..exceptions import OutputError
 from ..model import is_planar_arm
 from ..planfile.document import fill_result
 from ..planfile.write import plan_document, plan_urdf_path
@@ -39,8 +41,9 @@ from ..problem import Problem
 from ..task import PlanningTask
 from .goals import GoalSet, as_goal_set
 from .runners import DaskRunner, LocalRunner
-from .store import COMPOSED_URDF, START_PLAN, MapFolder, plan_name, table_csv
-from .worker import COLUMNS, GoalJob
+from .store import COMPOSED_URDF, MANIFEST, START_PLAN, TABLE, MapFolder, plan_name, read_manifest
+from .table import read_table_csv, table_csv
+from .worker import CLASSES, COLUMNS, FAILED, GoalJob, classify
 
 #: Seconds between two rewrites of ``results.csv`` during a map (each row file is written at once).
 TABLE_INTERVAL = 5.0
@@ -76,13 +79,17 @@ class ReachTable:
             the goal of the best plan [m]), ``segments``, ``arc`` [rad], ``evaluations``,
             ``wall_time`` (the planner's [s]), ``stop``, ``mode``, ``attitude_deviation``
             (replay of a reached plan [rad]), ``failure`` (the error of a goal that
-            raised), ``plan`` (plan file, relative to the map folder). Missing values are None.
+            raised), ``plan`` (plan file, relative to the map folder), ``class``
+            (:data:`~hdc_pin.reachability.worker.CLASSES`), ``reason`` (why a goal was not
+            reached: the planner's, or the kinematic check's evidence), ``ik_distance`` (the
+            kinematic check's best end-effector distance [m]). Missing values are None.
         start: (3,) the end effector at the start, world frame [m].
         planar: The arm moves in a plane z = const.
         folder: The map folder, or None.
         resumed: Goals that were finished in the folder before this run.
         replanned: Row files found in the folder that disagreed with the map (and why):
             their goals were planned again (:meth:`~hdc_pin.reachability.store.MapFolder.finished`).
+        classified: Finished goals of an older map (no ``class``) classified by this run (:func:`classify_old_rows`).
     """
 
     rows: tuple[dict, ...]
@@ -91,6 +98,7 @@ class ReachTable:
     folder: Path | None = None
     resumed: int = 0
     replanned: tuple[str, ...] = ()
+    classified: int = 0
 
     columns = COLUMNS
 
@@ -113,9 +121,36 @@ class ReachTable:
         """Share of the goals reached (0 for an empty table)."""
         return sum(bool(r["reached"]) for r in self.rows) / len(self.rows) if self.rows else 0.0
 
+    @property
+    def class_counts(self) -> dict[str, int]:
+        """Goals of each class (:data:`~hdc_pin.reachability.worker.CLASSES`, in that order); a row
+        without a class (a table of an older map, read back) counts as ``unclassified``."""
+        counts = dict.fromkeys(CLASSES, 0)
+        for row in self.rows:
+            key = row.get("class") or "unclassified"
+            counts[key] = counts.get(key, 0) + 1
+        return counts
+
     def to_csv(self) -> str:
         """The table as CSV text (the same as the map folder's ``results.csv``)."""
         return table_csv(self.rows)
+
+
+def load_map(folder: str | Path) -> ReachTable:
+    """The table of a map folder, read back from its ``reach.json`` and ``results.csv``
+    (:func:`~hdc_pin.reachability.table.read_table_csv`: a table of an older map, without the class
+    columns, reads with None there). Nothing is planned or written.
+
+    Raises:
+        OutputError: No map there, or its manifest or table unreadable.
+    """
+    folder = Path(folder)
+    manifest = read_manifest(folder / MANIFEST)
+    rows = read_table_csv(folder / TABLE)
+    start = manifest.get("start_end_effector")
+    if not (isinstance(start, list) and len(start) == 3 and all(isinstance(v, (int, float)) for v in start)):
+        raise OutputError(folder / MANIFEST, "has no start_end_effector (x, y, z)")
+    return ReachTable(tuple(rows), tuple(float(v) for v in start), bool(manifest.get("planar")), folder)
 
 
 def _start_plan(problem, folder: Path, urdf: Path) -> dict:
@@ -124,6 +159,33 @@ def _start_plan(problem, folder: Path, urdf: Path) -> dict:
     document, trajectory = plan_document(problem, out, [0], [0.0], urdf)
     fill_result(document, out, trajectory, {"source": "reach start"})
     return document
+
+
+def map_urdf_text(problem: Problem) -> str:
+    """The text of a map's ``robot.urdf``: the model's URDF, its relative mesh paths made absolute
+    (:func:`~hdc_pin.compose.relocatable_urdf_text`), so the plans find the meshes from the map folder."""
+    if problem.urdf_path is None:
+        return problem.arm.urdf_text
+    return relocatable_urdf_text(problem.arm.urdf_text, problem.urdf_path.parent)
+
+
+def classify_old_rows(problem: Problem, store: MapFolder, rows: dict[int, dict]) -> int:
+    """Classify the finished rows of a map made before the class columns (no ``class``), rewrite their
+    row files; returns how many. The kinematic check runs here, with the row's seed
+    (:func:`~hdc_pin.reachability.worker.classify`); the planner's reason is not known any more."""
+    count = 0
+    for index in sorted(rows):
+        row = rows[index]
+        if "class" in row:
+            continue
+        if row["stop"] == FAILED:
+            row.update({"class": FAILED, "reason": row["failure"], "ik_distance": None})
+        else:
+            goal = problem.with_goal((row["goal_x"], row["goal_y"], row["goal_z"]))
+            row.update(classify(goal, row, row["seed"], f"the planner stopped: {row['stop']} (planned before reasons were recorded)"))
+        store.write_row(row)
+        count += 1
+    return count
 
 
 def make_jobs(problem, goal_set: GoalSet, folder: Path, urdf: Path, skip: Sequence[int] = ()) -> list[GoalJob]:
@@ -192,14 +254,17 @@ def reach(
         folder = Path(scratch.name)
     try:
         composed = problem.urdf_path is None
-        urdf = folder / COMPOSED_URDF if composed else plan_urdf_path(problem, folder / START_PLAN)
+        # a map folder holds the URDF its plans point at (robot.urdf): it can be moved or copied whole
+        urdf = folder / COMPOSED_URDF if composed or store is not None else plan_urdf_path(problem, folder / START_PLAN)
         rows = store.finished(lambda goal: goal_seed(task.planner.seed, goal)) if store is not None else {}
+        classified = 0
         replanned = tuple(store.replanned) if store is not None else ()
         jobs = make_jobs(problem, goal_set, folder, urdf, skip=list(rows))
         if store is not None:  # before anything is written
             store.check_pending(job.index for job in jobs)
         if store is not None:
-            store.begin(problem.arm.urdf_text if composed else None)
+            store.begin(map_urdf_text(problem))
+            classified = classify_old_rows(problem, store, rows)
             if not store.start_plan_ok():  # after robot.urdf: its replay reads it (a corrupt one is replaced)
                 store.write_start_plan(_start_plan(problem, folder, urdf))
         elif composed:
@@ -229,7 +294,7 @@ def reach(
             if store is not None:
                 store.write_table(rows.values())
         table = ReachTable(
-            tuple(rows[i] for i in sorted(rows)), start, planar, None if store is None else store.folder, resumed, replanned
+            tuple(rows[i] for i in sorted(rows)), start, planar, None if store is None else store.folder, resumed, replanned, classified
         )
         if store is not None and pictures and len(rows) == total:
             from ..present.reach_pictures import write_map_pictures  # matplotlib and meshcat: only when drawing

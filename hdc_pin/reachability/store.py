@@ -4,10 +4,11 @@ Layout of ``DIR`` (docs/formats.md, "hdc-pin reach")::
 
     reach.json            what the map is: format, version, task digest, planner options, goal set (every point)
     start.json            a plan file of the arm staying at its start (for the viewer and the figure)
-    robot.urdf            the composed URDF, for a robot made of an arm and a base (the plans point at it)
+    robot.urdf            the URDF every plan of the map points at (the model's, or the composed one of an arm on a base)
     goals/000042.json     the table row of goal 42, written once the goal is finished
     plans/goal_000042.json  the plan file of goal 42, if it was reached (written before its row)
     results.csv           the table: one row per finished goal, in goal order
+    results.parquet       the same table, typed columns (pyarrow)
 
 Every file is written atomically (:func:`hdc_pin.files.write_atomically`):
 a goal is finished exactly when its row file exists, and its plan file is
@@ -19,28 +20,44 @@ never mixes two maps.
 
 from __future__ import annotations
 
-import csv
-import io
 import json
-import math
 import tempfile
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 
 from ..exceptions import MapMismatch, OutputError
-from ..files import write_output
+from ..files import write_output, write_outputs_together
 from ..planfile.format import write_plan_document
-from .worker import COLUMNS, GoalOutcome
+from .table import ROW_TYPES, class_problem, of_type, table_csv, table_parquet, type_name
+from .worker import CLASS_COLUMNS, GoalOutcome
 
 FORMAT = "hdc-pin-reach"
 VERSION = 1
 MANIFEST = "reach.json"
 TABLE = "results.csv"
+PARQUET = "results.parquet"
 START_PLAN = "start.json"
 COMPOSED_URDF = "robot.urdf"
 ROWS = "goals"
 #: The lock file of a running map (:meth:`MapFolder._take_lock`).
 LOCK = ".lock"
+
+
+def read_manifest(path: Path) -> dict:
+    """A map's ``reach.json``, checked to be of this format and version.
+
+    Raises:
+        OutputError: Unreadable, not JSON, another format or version.
+    """
+    try:
+        stored = json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError, RecursionError) as e:
+        raise OutputError(path, f"cannot read the map's manifest ({e})") from None
+    if not isinstance(stored, dict) or stored.get("format") != FORMAT:
+        raise OutputError(path, f"is not a map manifest (format {FORMAT!r})")
+    if stored.get("version") != VERSION:
+        raise OutputError(path, f"map version {stored.get('version')!r}; this hdc-pin reads version {VERSION}")
+    return stored
 
 
 def row_name(index: int) -> str:
@@ -96,7 +113,7 @@ class MapFolder:
             raise OutputError(folder, "is a file, not a folder: --out names the map folder")
         self._check_kinds()
         if path.is_file():
-            stored = self._read_manifest(path)
+            stored = read_manifest(path)
             differences = _differences(stored, self.manifest)
             if differences:
                 raise MapMismatch(
@@ -118,7 +135,7 @@ class MapFolder:
         Raises:
             OutputError: e.g. ``results.csv`` is a folder.
         """
-        for name, folder in ((MANIFEST, False), (TABLE, False), (START_PLAN, False), (COMPOSED_URDF, False), (ROWS, True), ("plans", True)):
+        for name, folder in ((MANIFEST, False), (TABLE, False), (PARQUET, False), (START_PLAN, False), (COMPOSED_URDF, False), (ROWS, True), ("plans", True)):
             path = self.folder / name
             if path.is_symlink() or (path.exists() and path.is_dir() != folder):
                 raise OutputError(path, f"is not a {'folder' if folder else 'regular file'}: the map keeps its {name} there")
@@ -163,17 +180,6 @@ class MapFolder:
             return False
         return True
 
-    def _read_manifest(self, path: Path) -> dict:
-        try:
-            stored = json.loads(path.read_text(encoding="utf-8"))
-        except (OSError, UnicodeDecodeError, ValueError) as e:
-            raise OutputError(path, f"cannot read the map's manifest ({e})") from None
-        if not isinstance(stored, dict) or stored.get("format") != FORMAT:
-            raise OutputError(path, f"is not a map manifest (format {FORMAT!r})")
-        if stored.get("version") != VERSION:
-            raise OutputError(path, f"map version {stored.get('version')!r}; this hdc-pin reads version {VERSION}")
-        return stored
-
     def _check_writable(self) -> None:
         try:
             self.folder.mkdir(parents=True, exist_ok=True)
@@ -182,12 +188,13 @@ class MapFolder:
         except OSError as e:
             raise OutputError(self.folder, f"cannot write the map folder ({e.strerror or e})") from None
 
-    def begin(self, composed_urdf: str | None) -> None:
-        """Write the composed URDF (if any) and ``reach.json`` (a new map), before any goal is planned."""
-        if composed_urdf is not None:
+    def begin(self, urdf_text: str | None) -> None:
+        """Write ``robot.urdf`` (the URDF the map's plans point at; None: none) and ``reach.json``
+        (a new map), before any goal is planned."""
+        if urdf_text is not None:
             urdf = self.folder / COMPOSED_URDF
-            if not urdf.is_file() or urdf.read_bytes() != composed_urdf.encode("utf-8"):
-                write_output(urdf, composed_urdf, "the map's composed URDF")
+            if not urdf.is_file() or urdf.read_bytes() != urdf_text.encode("utf-8"):
+                write_output(urdf, urdf_text, "the map's URDF")
         if not self.resumed:
             write_output(self.folder / MANIFEST, json.dumps(self.manifest, allow_nan=False) + "\n", "the map's manifest")
 
@@ -250,68 +257,46 @@ class MapFolder:
             write_plan_document(self.folder / plan_name(index), outcome.document)  # OutputError if it cannot
             row["plan"] = plan_name(index)
         row["worker_time"] = outcome.worker_time
-        write_output(self.folder / row_name(index), json.dumps(row, allow_nan=False) + "\n", f"the row of goal {index}")
+        self.write_row(row)
         return row
 
+    def write_row(self, row: dict) -> None:
+        """Write (or rewrite, once classified) the row file of ``row["index"]``."""
+        index = int(row["index"])
+        write_output(self.folder / row_name(index), json.dumps(row, allow_nan=False) + "\n", f"the row of goal {index}")
+
     def write_table(self, rows: Iterable[dict]) -> Path:
-        """Rewrite ``results.csv`` from ``rows`` (sorted by index)."""
+        """Rewrite ``results.csv`` and ``results.parquet`` from ``rows`` (sorted by index)."""
+        rows = list(rows)
         path = self.folder / TABLE
-        write_output(path, table_csv(rows), "the results table")
+        write_outputs_together({path: table_csv(rows), self.folder / PARQUET: table_parquet(rows)}, "the results table")
         return path
 
 
 #: Largest row file read back [bytes] (a row is a few hundred bytes).
 MAX_ROW_BYTES = 1 << 20
 
-_NUMBER, _INTEGER, _TEXT = "number", "integer", "text"
-#: The type of every column of a row file, and whether it may be null.
-ROW_TYPES = {
-    "index": (_INTEGER, False),
-    "goal_x": (_NUMBER, False),
-    "goal_y": (_NUMBER, False),
-    "goal_z": (_NUMBER, False),
-    "distance": (_NUMBER, False),
-    "seed": (_INTEGER, False),
-    "reached": (bool, False),
-    "error": (_NUMBER, True),
-    "segments": (_INTEGER, True),
-    "arc": (_NUMBER, True),
-    "evaluations": (_INTEGER, True),
-    "wall_time": (_NUMBER, True),
-    "stop": (_TEXT, True),
-    "mode": (_TEXT, True),
-    "attitude_deviation": (_NUMBER, True),
-    "failure": (_TEXT, True),
-    "plan": (_TEXT, True),
-}
-
-
-def _of_type(value, kind) -> bool:
-    if kind is bool:
-        return isinstance(value, bool)
-    if isinstance(value, bool):
-        return False
-    if kind == _INTEGER:
-        return isinstance(value, int)
-    if kind == _NUMBER:
-        return isinstance(value, (int, float)) and math.isfinite(value)
-    return isinstance(value, str)
-
 
 def row_problem(row: dict, goal: Sequence[float], seed: int | None, folder: Path) -> str | None:
     """Why a row file cannot count as its goal's result (None if it can).
 
-    It must hold every column (:data:`ROW_TYPES`: ``"reached": "false"`` is a
-    string, not a boolean), the manifest's goal of its index exactly, the goal's
+    It must hold every column (:data:`~hdc_pin.reachability.table.ROW_TYPES`: ``"reached": "false"`` is a
+    string, not a boolean; the class columns may be absent, in a row of an older map, and are
+    otherwise consistent with ``reached`` and ``stop``), the manifest's goal of its index exactly, the goal's
     seed (``seed``, unless None), and, if reached, the plan file it names
     (:func:`plan_name`) must be there.
     """
     for column, (kind, nullable) in ROW_TYPES.items():
         if column not in row:
+            if column in CLASS_COLUMNS:  # a row of a map made before the classes: classified on resume
+                continue
             return f"has no {column!r}"
         value = row[column]
-        if not ((nullable and value is None) or _of_type(value, kind)):
-            return f"has {column} = {value!r}, not {'a boolean' if kind is bool else 'an ' + kind if kind == _INTEGER else 'a ' + kind}"
+        if not ((nullable and value is None) or of_type(value, kind)):
+            return f"has {column} = {value!r}, not {type_name(kind)}"
+    wrong_class = class_problem(row)
+    if wrong_class is not None:
+        return wrong_class
     if [row["goal_x"], row["goal_y"], row["goal_z"]] != [float(v) for v in goal]:
         return f"is for the goal {[row['goal_x'], row['goal_y'], row['goal_z']]}, the map's goal {row['index']} is {list(goal)}"
     if seed is not None and row["seed"] != seed:
@@ -322,22 +307,3 @@ def row_problem(row: dict, goal: Sequence[float], seed: int | None, folder: Path
         if not (folder / row["plan"]).is_file():
             return f"is reached but its plan file {row['plan']} is missing"
     return None
-
-
-def format_value(value) -> str:
-    """One CSV cell: empty for None (or NaN), ``true``/``false``, floats in full precision."""
-    if value is None or (isinstance(value, float) and math.isnan(value)):
-        return ""
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    return repr(value) if isinstance(value, float) else str(value)
-
-
-def table_csv(rows: Iterable[dict]) -> str:
-    """The results table as CSV text: the header :data:`~hdc_pin.reachability.worker.COLUMNS`, one line per row by index."""
-    buffer = io.StringIO()
-    writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(COLUMNS)
-    for row in sorted(rows, key=lambda r: r["index"]):
-        writer.writerow([format_value(row.get(c)) for c in COLUMNS])
-    return buffer.getvalue()

@@ -28,9 +28,10 @@ from typing import NamedTuple
 
 from ..planfile.document import fill_result
 from ..planfile.write import plan_document
-from ..planner import plan
+from ..planner import explain, plan
 from ..problem import Problem
 from ..task import PlanningTask
+from .kinematic import kinematic_check
 
 #: Columns of the results table, in order (docs/formats.md, "hdc-pin reach").
 COLUMNS = (
@@ -51,7 +52,17 @@ COLUMNS = (
     "attitude_deviation",
     "failure",
     "plan",
+    "class",
+    "reason",
+    "ik_distance",
 )
+#: The classes of a goal (column ``class``): the planner reached it; it did not, though the goal is in
+#: the kinematic workspace (or not shown outside it); no configuration within the limits and clear of
+#: collisions puts the end effector there (:mod:`hdc_pin.reachability.kinematic`); the goal raised.
+REACHED, NOT_REACHED, UNREACHABLE, FAILED = "reached", "not_reached", "kinematically_unreachable", "failed"
+CLASSES = (REACHED, NOT_REACHED, UNREACHABLE, FAILED)
+#: The columns added with the classes: row files and tables written before them lack these.
+CLASS_COLUMNS = ("class", "reason", "ik_distance")
 
 
 class GoalJob(NamedTuple):
@@ -120,8 +131,24 @@ def _row(job: GoalJob, **values) -> dict:
 
 def failed_outcome(job: GoalJob, message: str, worker_time: float = 0.0, pid: int = 0) -> GoalOutcome:
     """The outcome of a goal whose planning raised (or whose workers died): ``stop = "failed"``, the message in ``failure``."""
-    row = _row(job, reached=False, stop="failed", failure=" ".join(message.split()))
+    message = " ".join(message.split())
+    row = _row(job, reached=False, stop="failed", failure=message, reason=message, **{"class": FAILED})
     return GoalOutcome(row, None, worker_time, pid)
+
+
+def classify(problem, row: dict, seed: int, reason: str | None) -> dict:
+    """The class columns of a planned goal's ``row``: ``reached``; else the kinematic check
+    (:func:`~hdc_pin.reachability.kinematic.kinematic_check`, seeded with ``seed``) decides between
+    ``kinematically_unreachable`` (its evidence as the reason) and ``not_reached`` (the planner's ``reason``).
+    ``ik_distance`` is the check's best distance [m] (None if every solution collides); it is run for
+    reached goals too (their plan is the witness; the distance checks the search)."""
+    check = kinematic_check(problem, seed)
+    distance = check.best_distance if math.isfinite(check.best_distance) else None
+    if row["reached"]:
+        return {"class": REACHED, "reason": None, "ik_distance": distance}
+    if not check.reachable:
+        return {"class": UNREACHABLE, "reason": check.describe(), "ik_distance": distance}
+    return {"class": NOT_REACHED, "reason": reason or f"the planner stopped: {row['stop']}", "ik_distance": distance}
 
 
 def plan_goal(task: PlanningTask, job: GoalJob) -> GoalOutcome:
@@ -141,14 +168,16 @@ def plan_goal(task: PlanningTask, job: GoalJob) -> GoalOutcome:
 def _plan(task: PlanningTask, problem, job: GoalJob) -> tuple[dict, dict | None]:
     goal = problem.with_goal(job.goal)
     result = plan(goal, options=task.planner.replace(seed=job.seed))
-    document = None
+    why = explain(result, goal)
+    document, document_status = None, None
     reached = result.reached
     attitude = None
     if reached:  # the plan file's dense samples and the independent replay decide too
         out = Path(job.folder) / job.plan
         document, trajectory = plan_document(goal, out, result.primitives, result.durations, Path(job.urdf))
         fill_result(document, out, trajectory, result.result_block(source="reach"))
-        reached = document["result"]["status"] == "reached"
+        document_status = document["result"]["status"]
+        reached = document_status == "reached"
         attitude = document["result"]["attitude_deviation_max"]
         if not reached:
             document = None
@@ -164,4 +193,7 @@ def _plan(task: PlanningTask, problem, job: GoalJob) -> tuple[dict, dict | None]
         mode=result.mode,
         attitude_deviation=attitude,
     )
+    if not reached and not why:  # the planner's answer missed in the plan file's dense samples or replay
+        why = f"the plan file's dense samples or its replay miss the goal (result.status = {document_status!r})"
+    row.update(classify(goal, row, job.seed, why))
     return row, document

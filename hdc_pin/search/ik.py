@@ -27,6 +27,14 @@ IK_DAMPING = 1e-3
 IK_STEP_LIMIT = 0.2
 
 
+def ik_bounds(arm, phi0: np.ndarray, margin: float) -> tuple[np.ndarray, np.ndarray]:
+    """Joint bounds (n,), (n,) of an IK search [rad]: the limits moved in by ``margin`` [rad]; an
+    unbounded side (continuous joint) is ``phi0 -+ pi``, a full turn about the configuration ``phi0``."""
+    lower = np.where(np.isfinite(arm.lower), arm.lower + margin, phi0 - np.pi)
+    upper = np.where(np.isfinite(arm.upper), arm.upper - margin, phi0 + np.pi)
+    return lower, upper
+
+
 def solve_ik(
     problem: Problem,
     phi0: np.ndarray,
@@ -51,8 +59,7 @@ def solve_ik(
         The distinct solutions found (within the limits' margin, no collision), nearest first.
     """
     rollout, arm, goal = problem.rollout, problem.arm, problem.goal
-    lower = np.where(np.isfinite(arm.lower), arm.lower + margin, phi0 - np.pi)
-    upper = np.where(np.isfinite(arm.upper), arm.upper - margin, phi0 + np.pi)
+    lower, upper = ik_bounds(arm, phi0, margin)
     found: list[np.ndarray] = []
     for k in range(starts):
         phi = np.clip(phi0, lower, upper) if k == 0 else rng.uniform(lower, upper)
