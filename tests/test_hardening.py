@@ -463,8 +463,8 @@ def test_16_docs_point_at_no_missing_file():
     [
         (lambda d: d["robot"]["locked_joints"].update(joint2="x"), "robot.locked_joints['joint2'] must be a finite number, got 'x'"),
         (lambda d: d["robot"]["locked_joints"].update(joint2=True), "robot.locked_joints['joint2'] must be a finite number, got True"),
-        (lambda d: d.update(version=1.0), "unsupported plan version 1.0 (this hdc-pin reads 1)"),
-        (lambda d: d.update(version=True), "unsupported plan version True (this hdc-pin reads 1)"),
+        (lambda d: d.update(version=1.0), "unsupported plan version 1.0 (this hdc-pin reads 1 and 2)"),
+        (lambda d: d.update(version=True), "unsupported plan version True (this hdc-pin reads 1 and 2)"),
         (lambda d: d["segments"][0].update(direction=0), "segments[0] has invalid values: direction 0 with primitive 1"),
         (lambda d: d["segments"][3].update(direction=1), "segments[3] has invalid values: direction 1 with primitive 0"),
         (lambda d: d["segments"][0].update(primitive=1.5), "segments[0] is malformed"),

@@ -54,7 +54,7 @@ def test_urdf_path_is_relative_to_the_plan_file(plan_doc, tmp_path):
         (lambda d: d["start"].update(joints=[0.0, 0.0]), "start.joints has shape"),
         (lambda d: d["segments"][0].update(direction=5), "segments[0] has invalid values"),
         (lambda d: d["goal"].update(position="up"), "goal.position has the wrong type"),
-        (lambda d: d.update(version=2), "unsupported plan version 2"),
+        (lambda d: d.update(version=3), "unsupported plan version 3"),
         (lambda d: d["trajectory"]["base_orientation_xyzw"][0].__setitem__(3, 0.5), "not unit length"),
     ],
 )

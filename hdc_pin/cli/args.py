@@ -83,3 +83,13 @@ def check_threshold(name: str, value: float | None) -> None:
 def figure(value: float | None) -> str:
     """A measured figure for a status line (``None``: the replay did not give a finite value)."""
     return "not finite" if value is None else f"{value:.3g}"
+
+
+def add_compact_flag(parser) -> None:
+    """``--compact``: write the plan file in the compact encoding (docs/formats.md, section 4)."""
+    parser.add_argument(
+        "--compact",
+        action="store_true",
+        help="write plan files compactly (version 2: the trajectory arrays as delta-filtered, zlib-compressed base64 "
+        "float64, exact; every command reads them)",
+    )

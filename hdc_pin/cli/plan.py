@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from .args import check_count, figure, parse_target
+from .args import add_compact_flag, check_count, figure, parse_target
 
 
 def add_parsers(sub) -> None:
@@ -26,6 +26,7 @@ def add_parsers(sub) -> None:
     )
     p.add_argument("--max-time", type=float, help="wall-time limit of the planner [s] (default: the scenario's planner.max_time)")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    add_compact_flag(p)
     p.set_defaults(run=run_plan)
 
     p = sub.add_parser("simulate", help="roll out a given primitive sequence and write a plan file")
@@ -33,6 +34,7 @@ def add_parsers(sub) -> None:
     p.add_argument("--segments", required=True, help='signed primitive:duration, e.g. "1:17.5,2:12.4,-3:1.1,0:7"')
     p.add_argument("--out", required=True, type=Path, help="plan file to write (JSON)")
     p.add_argument("--target", help="X,Y,Z: replaces the scenario's goal [m]")
+    add_compact_flag(p)
     p.set_defaults(run=run_simulate)
 
     p = sub.add_parser("primitives", help="list the primitives of a scenario's arm")
@@ -61,7 +63,7 @@ def run_plan(args: argparse.Namespace) -> int:
     progress = terminal_progress() if show and sys.stderr.isatty() else None
     result = plan(problem, seed=args.seed, max_evaluations=args.max_evaluations, options=options, progress=progress)
     why = explain(result, problem)
-    doc, _ = write_plan(problem, args.out, result.primitives, result.durations, result=result.result_block(reason=why))
+    doc, _ = write_plan(problem, args.out, result.primitives, result.durations, result=result.result_block(reason=why), compact=args.compact)
     status = doc["result"]["status"]
     if show:
         active = [(p, t) for p, t in zip(result.primitives, result.durations) if p != 0 and t > 0]
@@ -103,7 +105,7 @@ def run_simulate(args: argparse.Namespace) -> int:
     # any primitive of the model, whatever the planner settings allow; a bounded trajectory
     problem.check_sequence(primitives, durations, key="--segments")
     check_plan_outputs(problem, args.out)
-    doc, _ = write_plan(problem, args.out, primitives, durations, result={"source": "simulate"})
+    doc, _ = write_plan(problem, args.out, primitives, durations, result={"source": "simulate"}, compact=args.compact)
     result = doc["result"]
     print(
         f"wrote {args.out}: {result['status']}, end-effector error {result['position_error']:.3g} m, "

@@ -17,7 +17,7 @@ from pathlib import Path
 
 from ..exceptions import ScenarioError
 from ..options import check_positive
-from .args import check_count, parse_numbers
+from .args import add_compact_flag, check_count, parse_numbers
 
 #: The environment variable Dask's own tools read for the scheduler address.
 SCHEDULER_VARIABLE = "DASK_SCHEDULER_ADDRESS"
@@ -47,6 +47,7 @@ def add_reach_parser(sub) -> None:
         help=f"plan on this Dask distributed scheduler (tcp://host:port; default: ${SCHEDULER_VARIABLE} if set, else local processes)",
     )
     p.add_argument("--no-pictures", action="store_true", help="do not draw map.png and map.html")
+    add_compact_flag(p)
     p.set_defaults(run=run_reach)
 
 
@@ -184,7 +185,7 @@ def run_reach(args: argparse.Namespace) -> int:
     bar = TerminalProgress() if sys.stdout.isatty() else None
     try:
         with stop_signals_interrupt():
-            table = reach(problem, goal_set, client, out=args.out, workers=workers, progress=bar, pictures=not args.no_pictures)
+            table = reach(problem, goal_set, client, out=args.out, workers=workers, progress=bar, pictures=not args.no_pictures, compact=args.compact)
     finally:
         if bar is not None:
             bar.close()

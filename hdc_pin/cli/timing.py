@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from .args import figure, parse_numbers
+from .args import add_compact_flag, figure, parse_numbers
 
 
 def add_parsers(sub) -> None:
@@ -17,6 +17,7 @@ def add_parsers(sub) -> None:
         "--max-acceleration",
         help="A or A1,...,An: joint acceleration limits [rad/s^2] (default: the plan's robot.acceleration_limits, else 1.0)",
     )
+    add_compact_flag(p)
     p.set_defaults(run=run_retime)
 
     p = sub.add_parser("export", help="export a timed plan: CSV, ROS 2 JointTrajectory YAML (+ base track), or JSON")
@@ -39,7 +40,7 @@ def run_retime(args: argparse.Namespace) -> int:
     from ..planfile.retimed import retime_plan
 
     accelerations = parse_accelerations(args.max_acceleration) if args.max_acceleration is not None else None
-    doc, report = retime_plan(args.plan, args.out, accelerations)
+    doc, report = retime_plan(args.plan, args.out, accelerations, compact=args.compact)
     timing = doc["timing"]
     print(
         f"wrote {args.out}: {timing['duration']:.4g} s (unit rate: {timing['unit_duration']:.4g} s), "

@@ -1,10 +1,12 @@
-"""Plan files (JSON, format ``hdc-pin-plan``, version 1; documented in docs/formats.md).
+"""Plan files (JSON, format ``hdc-pin-plan``, version 1, or 2 compact; documented in docs/formats.md).
 
 A plan holds everything needed to check it without the scenario: the URDF
 it was made on (path relative to the plan file), the planned and locked
 joints, start, goal, the segments ``(P, T)``, the dense trajectory and a
 ``result`` block. Files are written atomically (temporary file in the same
-folder, then ``os.replace``) and validated on load.
+folder, then ``os.replace``) and validated on load. A compact file (version 2,
+:mod:`hdc_pin.planfile.compact`) holds the trajectory arrays as encoded binary;
+it loads to the very same numbers.
 """
 
 from __future__ import annotations
@@ -22,9 +24,12 @@ import numpy as np
 from ..exceptions import PlanFileError
 from ..files import write_output
 from ..rollout import Segment, Trajectory
+from .compact import COMPACT_VERSION, compact_document, decode_array, is_encoded
 
 FORMAT = "hdc-pin-plan"
 VERSION = 1
+#: The versions this hdc-pin reads: 1 (the default file) and 2 (compact: encoded trajectory arrays).
+VERSIONS = (VERSION, COMPACT_VERSION)
 
 
 @dataclass(frozen=True, eq=False)
@@ -157,13 +162,18 @@ def build_plan(
     return doc
 
 
-def write_plan_document(path: str | Path, plan: dict) -> None:
+def write_plan_document(path: str | Path, plan: dict, compact: bool = False) -> None:
     """Write a plan document atomically (strict JSON: no NaN or infinity).
+
+    With ``compact``, the compact encoding (version 2, :func:`~hdc_pin.planfile.compact.compact_document`);
+    the document itself is not changed.
 
     Raises:
         ValueError: The document holds a NaN or an infinity (nothing is written).
         OutputError: The file cannot be written (the target is unchanged).
     """
+    if compact:
+        plan = compact_document(plan)
     write_output(path, json.dumps(plan, allow_nan=False, separators=(",", ":")) + "\n", "the plan file")
 
 
@@ -182,11 +192,17 @@ def _get(doc: dict, key: str, kind: type | tuple[type, ...], path: Path) -> Any:
 
 
 def _array(doc: dict, key: str, shape: tuple[int | None, ...], path: Path) -> np.ndarray:
-    raw = _get(doc, key, list, path)
-    try:
-        a = np.asarray(raw, dtype=float)
-    except (TypeError, ValueError):
-        raise PlanFileError(path, f"{key} is not a numeric array of consistent shape") from None
+    compact = doc.get("version") == COMPACT_VERSION and key.startswith("trajectory.")
+    raw = _get(doc, key, (list, dict) if compact else list, path)
+    if is_encoded(raw):
+        a = decode_array(raw, key, path)
+    else:
+        if not isinstance(raw, list):
+            raise PlanFileError(path, f"{key} has the wrong type")
+        try:
+            a = np.asarray(raw, dtype=float)
+        except (TypeError, ValueError):
+            raise PlanFileError(path, f"{key} is not a numeric array of consistent shape") from None
     if a.ndim != len(shape) or any(s is not None and s != d for s, d in zip(shape, a.shape)):
         want = "x".join("N" if s is None else str(s) for s in shape)
         raise PlanFileError(path, f"{key} has shape {'x'.join(map(str, a.shape))}, expected {want}")
@@ -258,7 +274,7 @@ def parse_plan(doc: Any, path: str | Path) -> Plan:
     """Validate a plan document; ``path`` is where it lives (``robot.urdf`` is relative to it).
 
     Beyond types and shapes it refuses what would make a check meaningless:
-    a version that is not the integer 1, non-numeric locked joint values, a
+    a version that is not the integer 1 or 2 (encoded trajectory arrays only in 2), non-numeric locked joint values, a
     goal tolerance that is not a finite number > 0, a segment whose direction
     does not go with its primitive (0 with 0 only), joints that move between
     two samples of the same time, and ``trajectory.segment`` entries that are
@@ -271,8 +287,8 @@ def parse_plan(doc: Any, path: str | Path) -> Plan:
     if not isinstance(doc, dict) or doc.get("format") != FORMAT:
         raise PlanFileError(path, f"not an {FORMAT} file")
     version = doc.get("version")
-    if type(version) is not int or version != VERSION:  # not 1.0, not true
-        raise PlanFileError(path, f"unsupported plan version {version!r} (this hdc-pin reads {VERSION})")
+    if type(version) is not int or version not in VERSIONS:  # not 1.0, not true
+        raise PlanFileError(path, f"unsupported plan version {version!r} (this hdc-pin reads {' and '.join(map(str, VERSIONS))})")
 
     joints = tuple(_get(doc, "robot.joints", list, path))
     if not joints or not all(isinstance(j, str) for j in joints):

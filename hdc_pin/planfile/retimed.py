@@ -60,7 +60,9 @@ def check_retimable(plan: Plan, segments, rollout) -> None:
         )
 
 
-def retime_plan(plan: Plan | str | Path, out: str | Path, max_acceleration: float | Sequence[float] | None = None) -> tuple[dict, dict]:
+def retime_plan(
+    plan: Plan | str | Path, out: str | Path, max_acceleration: float | Sequence[float] | None = None, compact: bool = False
+) -> tuple[dict, dict]:
     """Write the plan at ``out`` timed under the joint rate limits (``hdc-pin retime``).
 
     The geometry is the input plan's (its segments' curves from its start,
@@ -71,7 +73,8 @@ def retime_plan(plan: Plan | str | Path, out: str | Path, max_acceleration: floa
     :data:`~hdc_pin.timing.limits.DEFAULT_MAX_ACCELERATION` (:func:`acceleration_limits_of`;
     ``timing.acceleration_limits_source`` says which). A plan :func:`check_retimable` refuses is not retimed. The ``result``
     block keeps the input's entries, its measured figures re-measured on the
-    new samples (with the independent replay).
+    new samples (with the independent replay). With ``compact`` the file is written
+    in the compact encoding (version 2).
 
     Returns:
         The document written and the replay report.
@@ -108,5 +111,5 @@ def retime_plan(plan: Plan | str | Path, out: str | Path, max_acceleration: floa
     if declared is not None:
         doc["robot"]["max_acceleration"] = declared.tolist()
     report = fill_result(doc, out, trajectory, kept=plan.result if isinstance(plan.result, dict) else {})
-    write_plan_document(out, doc)
+    write_plan_document(out, doc, compact=compact)
     return doc, report

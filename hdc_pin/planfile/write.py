@@ -110,7 +110,12 @@ def check_plan_outputs(problem: Problem, out: str | Path) -> Path:
 
 
 def write_plan(
-    problem: Problem, out: str | Path, primitives: Sequence[int], durations: Sequence[float], result: dict | None = None
+    problem: Problem,
+    out: str | Path,
+    primitives: Sequence[int],
+    durations: Sequence[float],
+    result: dict | None = None,
+    compact: bool = False,
 ) -> tuple[dict, dict]:
     """Roll out ``(P, T)`` densely, replay it independently and write the plan file ``out``.
 
@@ -121,6 +126,8 @@ def write_plan(
     entries of ``result`` (e.g. :meth:`hdc_pin.planner.PlanResult.result_block`).
     The outputs are checked first (:func:`check_plan_outputs`); if anything
     fails after the composed URDF was written, that file is put back as it was.
+    With ``compact`` the file is written in the compact encoding (version 2,
+    :mod:`hdc_pin.planfile.compact`); the document returned is the plain one.
 
     Returns:
         The document written and the replay report.
@@ -137,7 +144,7 @@ def write_plan(
         if composed:
             write_output(urdf, problem.arm.urdf_text, "the composed URDF")
         report = fill_result(doc, out, trajectory, result)
-        write_plan_document(out, doc)
+        write_plan_document(out, doc, compact=compact)
     except BaseException:
         if composed:  # leave the URDF as it was before
             with contextlib.suppress(OSError):

@@ -209,6 +209,7 @@ def reach(
     workers: int | None = None,
     progress: Callable[[dict | None, int, int, int], None] | None = None,
     pictures: bool = True,
+    compact: bool = False,
 ) -> ReachTable:
     """Plan every goal of ``goals`` and return the table.
 
@@ -223,6 +224,7 @@ def reach(
         progress: Called as ``progress(row, done, total, reached)`` after each finished goal
             (and once before the first, with ``row = None``: the goals finished before this run).
         pictures: With ``out``, draw ``map.png`` and ``map.html`` once every goal is finished.
+        compact: With ``out``, write the plan files in the compact encoding (:mod:`hdc_pin.planfile.compact`).
 
     Returns:
         The table, in goal order. Interrupted (Ctrl-C), the finished goals stay in ``out``.
@@ -247,7 +249,7 @@ def reach(
             "planar": planar,
             "goals": goal_set.describe(),
         }
-        store = MapFolder(out, manifest)
+        store = MapFolder(out, manifest, compact=compact)
         folder = store.folder.resolve()
     else:  # the plans are still built and replayed (the same table); a composed URDF needs a file for that
         scratch = tempfile.TemporaryDirectory(prefix="hdc-pin-reach-")

@@ -98,6 +98,8 @@ class MapFolder:
         folder: The map folder ``DIR``.
         manifest: ``task`` (digest), ``planner`` (options) and ``goals``
             (:meth:`~hdc_pin.reachability.goals.GoalSet.describe`); format and version are added.
+        compact: Write the plan files of reached goals in the compact encoding (version 2;
+            not part of the map: a folder may hold both kinds).
 
     Raises:
         OutputError: ``DIR`` is a file, holds other files and no ``reach.json``,
@@ -105,7 +107,8 @@ class MapFolder:
         MapMismatch: ``DIR`` holds another map.
     """
 
-    def __init__(self, folder: str | Path, manifest: dict) -> None:
+    def __init__(self, folder: str | Path, manifest: dict, compact: bool = False) -> None:
+        self.compact = compact
         self.folder = folder = Path(folder)
         self.manifest = {"format": FORMAT, "version": VERSION, **_jsonable(manifest)}
         path = folder / MANIFEST
@@ -254,7 +257,7 @@ class MapFolder:
         index = int(row["index"])
         row["plan"] = None
         if outcome.document is not None:
-            write_plan_document(self.folder / plan_name(index), outcome.document)  # OutputError if it cannot
+            write_plan_document(self.folder / plan_name(index), outcome.document, compact=self.compact)  # OutputError if it cannot
             row["plan"] = plan_name(index)
         row["worker_time"] = outcome.worker_time
         self.write_row(row)
