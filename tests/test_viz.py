@@ -69,12 +69,13 @@ def test_animation_times():
 
 
 def test_scene_animates_the_whole_motion(planar_plan):
-    """The animation covers the plan in real time and ends where the plan ends."""
+    """The animation covers the plan in real time and ends where the plan ends (every keyframe and
+    sample kept: the thinned scene is checked against this one in test_thinning.py)."""
     plan = load_plan(planar_plan)
     arm = arm_of_plan(plan)
     visual = load_visual_model(arm)
     vis, window = recording_visualizer()
-    info = build_scene(vis, plan, arm=arm, visual_model=visual)
+    info = build_scene(vis, plan, arm=arm, visual_model=visual, thin=False)
     commands = _decoded(window)
 
     (animation,) = [c for c in commands if c["type"] == "set_animation"]

@@ -12,6 +12,9 @@ from .args import check_count, check_threshold
 
 #: Largest ``verify --substeps``: the replay's cost grows with it, its accuracy no longer does.
 MAX_SUBSTEPS = 1000
+#: ``replay --max-frames``: the default (meshcat's keyframes, :data:`hdc_pin.present.scene.MAX_FRAMES`) and the largest.
+MAX_FRAMES = 3000
+MAX_FRAMES_LIMIT = 100000
 
 
 def add_parsers(sub) -> None:
@@ -42,6 +45,17 @@ def add_parsers(sub) -> None:
         "--speed",
         type=float,
         help="plan seconds per second of playback (default: real time, or faster so that a plan longer than 30 s plays in 30 s)",
+    )
+    p.add_argument(
+        "--max-frames",
+        type=int,
+        default=MAX_FRAMES,
+        help=f"most animation keyframes, 2..{MAX_FRAMES_LIMIT} (default {MAX_FRAMES}: 30 per second of playback up to it)",
+    )
+    p.add_argument(
+        "--no-thinning",
+        action="store_true",
+        help="keep every keyframe and path point (default: drop those the viewer's interpolation reproduces to 1e-4 of the scene)",
     )
     p.set_defaults(run=run_replay)
 
@@ -85,7 +99,8 @@ def run_replay(args: argparse.Namespace) -> int:
     """``hdc-pin replay``: the HTML file, or the live viewer until Ctrl-C."""
     from ..present.viewer import replay
 
-    out = replay(args.plan, args.html, open_browser=args.open, speed=args.speed)
+    check_count("--max-frames", args.max_frames, 2, MAX_FRAMES_LIMIT)
+    out = replay(args.plan, args.html, open_browser=args.open, speed=args.speed, max_frames=args.max_frames, thin=not args.no_thinning)
     if out is not None:
         print(f"wrote {out}")
     return 0

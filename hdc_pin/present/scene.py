@@ -15,6 +15,12 @@ modules that import meshcat. The scene holds
   segment (:func:`hdc_pin.present.figures.primitive_color`), the base origin's path,
   and the goal as a small red sphere.
 
+With ``thin`` (the default) every animation track and both paths keep only the
+samples that the viewer's linear interpolation cannot reproduce to
+:data:`~hdc_pin.present.thinning.POSITION_FRACTION` of the scene's radius
+(and :data:`~hdc_pin.present.thinning.QUATERNION_TOLERANCE` per quaternion
+component) (:mod:`hdc_pin.present.thinning`): the replay looks the same, the file is smaller.
+
 Everything is placed under one node shifted so that the middle of the scene
 sits at the viewer's origin (the orbit camera turns about the origin), with
 a triad marking the world frame's origin.
@@ -60,6 +66,7 @@ from ..planfile.format import Plan
 from ..planfile.read import arm_of_plan, as_plan, plan_file_inputs
 from ..verify import strict_plan
 from .style import primitive_color, signed_label
+from .thinning import POSITION_FRACTION, QUATERNION_TOLERANCE, arc_parameter, keep_indices
 
 #: Animation keyframes per second of plan time [1/s].
 FRAME_RATE = 30.0
@@ -145,6 +152,8 @@ class SceneInfo:
         geometry_nodes: Viewer paths of the robot's visual objects.
         centre: (3,) world point placed at the viewer's origin [m].
         radius: Radius of the scene's bounding sphere [m].
+        keyframes: Keyframes written over all tracks (``frames`` per visual object unthinned).
+        path_points: End-effector path points drawn.
     """
 
     frames: int
@@ -154,6 +163,8 @@ class SceneInfo:
     geometry_nodes: tuple[str, ...]
     centre: np.ndarray
     radius: float
+    keyframes: int = 0
+    path_points: int = 0
 
 
 def playback_speed(duration: float) -> float:
@@ -252,6 +263,7 @@ def build_scene(
     max_frames: int = MAX_FRAMES,
     speed: float | None = None,
     play: bool = True,
+    thin: bool = True,
 ) -> SceneInfo:
     """Put the plan's robot, paths, goal and animation into a meshcat visualizer.
 
@@ -264,6 +276,7 @@ def build_scene(
         max_frames: Most keyframes.
         speed: Plan seconds per second of playback (None: :func:`playback_speed`).
         play: Start playing the animation once loaded.
+        thin: Drop the keyframes and path points that interpolation reproduces (module docstring).
 
     Raises:
         ModelError: Meshes missing or unreadable.
@@ -300,15 +313,22 @@ def build_scene(
     robot.display(q0)
 
     # End-effector path coloured by primitive, base origin path, goal.
+    tolerance = POSITION_FRACTION * radius
     shown = path_samples(plan.time.size)
-    vertices, colours = _path_segments(plan.end_effector_path[shown], _sample_primitives(plan)[shown])
+    points, primitives = plan.end_effector_path[shown], _sample_primitives(plan)[shown]
+    if thin:  # the primitive switches kept on both sides: every segment keeps its colour
+        switches = np.flatnonzero(primitives[1:] != primitives[:-1])
+        kept = keep_indices(arc_parameter(points), points, tolerance, fixed=np.r_[switches, switches + 1])
+        points, primitives = points[kept], primitives[kept]
+    vertices, colours = _path_segments(points, primitives)
     root["end_effector_path"].set_object(
         mg.LineSegments(mg.PointsGeometry(vertices, colours), mg.LineBasicMaterial(vertexColors=True, linewidth=3))
     )
     if np.ptp(plan.base_position, axis=0).max() > 0:
-        root["base_path"].set_object(
-            mg.Line(mg.PointsGeometry(plan.base_position.T.astype(np.float32)), mg.LineBasicMaterial(color=0x8B5A2B))
-        )
+        base_points = plan.base_position
+        if thin:
+            base_points = base_points[keep_indices(arc_parameter(base_points), base_points, tolerance)]
+        root["base_path"].set_object(mg.Line(mg.PointsGeometry(base_points.T.astype(np.float32)), mg.LineBasicMaterial(color=0x8B5A2B)))
     marker = max(plan.tolerance, 0.015 * radius)
     root["goal"].set_object(mg.Sphere(marker), mg.MeshLambertMaterial(color=0xE01010))
     root["goal"].set_transform(mtf.translation_matrix(plan.goal))
@@ -332,10 +352,17 @@ def build_scene(
             positions[g].append(M.translation.tolist())
             quaternions[g].append(pin.Quaternion(M.rotation).coeffs().tolist())  # x, y, z, w as three.js
     animation = meshcat.animation.Animation(default_framerate=frame_rate)
+    key_array, written = np.asarray(keys), 0
+    limits = np.r_[np.full(3, tolerance), np.full(4, QUATERNION_TOLERANCE)]
     for g, node in enumerate(nodes):
+        kept = np.arange(times.size)
+        if thin:
+            kept = keep_indices(key_array, np.column_stack([positions[g], quaternions[g]]), limits)
+        track_keys = key_array[kept].tolist()
+        written += kept.size
         tracks = {
-            "position": meshcat.animation.AnimationTrack("position", "vector3", list(keys), positions[g]),
-            "quaternion": meshcat.animation.AnimationTrack("quaternion", "quaternion", list(keys), quaternions[g]),
+            "position": meshcat.animation.AnimationTrack("position", "vector3", track_keys, [positions[g][k] for k in kept]),
+            "quaternion": meshcat.animation.AnimationTrack("quaternion", "quaternion", track_keys, [quaternions[g][k] for k in kept]),
         }
         animation.clips[vis[node].path] = meshcat.animation.AnimationClip(tracks=tracks, fps=frame_rate)
     vis.set_animation(animation, play=play, repetitions=1)
@@ -347,6 +374,8 @@ def build_scene(
         geometry_nodes=tuple(nodes),
         centre=centre,
         radius=radius,
+        keyframes=written,
+        path_points=len(points),
     )
 
 
@@ -424,7 +453,12 @@ def _legend_html(plan: Plan, info: SceneInfo) -> str:
 
 
 def static_html(
-    plan: Plan | str | os.PathLike[str], *, frame_rate: float = FRAME_RATE, max_frames: int = MAX_FRAMES, speed: float | None = None
+    plan: Plan | str | os.PathLike[str],
+    *,
+    frame_rate: float = FRAME_RATE,
+    max_frames: int = MAX_FRAMES,
+    speed: float | None = None,
+    thin: bool = True,
 ) -> str:
     """The self-contained HTML replay of a plan (viewer JS and scene inlined; no network).
 
@@ -433,7 +467,7 @@ def static_html(
     """
     plan = as_plan(plan)
     vis, window = recording_visualizer()
-    info = build_scene(vis, plan, frame_rate=frame_rate, max_frames=max_frames, speed=speed)
+    info = build_scene(vis, plan, frame_rate=frame_rate, max_frames=max_frames, speed=speed, thin=thin)
     return recorded_html(window, f"hdc-pin replay: {plan.path.name}", _legend_html(plan, info))
 
 
@@ -452,7 +486,7 @@ def write_replay_html(plan: Plan | str | os.PathLike[str], out: str | os.PathLik
     Args:
         plan: A loaded plan or a plan file.
         out: The HTML file to write.
-        **options: ``frame_rate``, ``max_frames``, ``speed`` (see :func:`build_scene`).
+        **options: ``frame_rate``, ``max_frames``, ``speed``, ``thin`` (see :func:`build_scene`).
 
     Raises:
         PlanFileError: Missing, corrupt or foreign plan, or its URDF is gone.

@@ -29,7 +29,7 @@ with warnings.catch_warnings():  # meshcat 0.3.2 imports zmq.eventloop.ioloop, d
 from ..exceptions import ViewerError
 from ..planfile.format import Plan
 from ..verify import strict_plan
-from .scene import LOOPBACK, build_scene, check_speed, load_visual_model, write_replay_html
+from .scene import LOOPBACK, MAX_FRAMES, build_scene, check_speed, load_visual_model, write_replay_html
 
 # -- live viewer ----------------------------------------------------------------------
 
@@ -188,6 +188,7 @@ def replay_live(
     stop: threading.Event | None = None,
     on_ready: Callable[[ViewerServer], None] | None = None,
     speed: float | None = None,
+    **options,
 ) -> None:
     """Serve the plan's replay on 127.0.0.1, print the URL and block until Ctrl-C (or ``stop``).
 
@@ -199,6 +200,7 @@ def replay_live(
         stop: Returns when this event is set (for scripts and tests).
         on_ready: Called with the server once the scene is loaded.
         speed: Plan seconds per second of playback (None: :func:`playback_speed`).
+        **options: ``max_frames``, ``thin`` (see :func:`~hdc_pin.present.scene.build_scene`).
 
     Raises:
         PlanFileError, ModelError: As :func:`write_replay_html`.
@@ -210,7 +212,7 @@ def replay_live(
     out = out or sys.stdout
     with ViewerServer(http_port=http_port) as server:
         try:
-            build_scene(server.visualizer(), plan, arm=arm, visual_model=visual_model, speed=speed)
+            build_scene(server.visualizer(), plan, arm=arm, visual_model=visual_model, speed=speed, **options)
         except zmq.ZMQError as e:
             raise ViewerError(f"the server did not take the scene ({e})") from e
         print(f"meshcat replay of {plan.path} at {server.web_url} (Ctrl-C to stop)", file=out, flush=True)
@@ -232,8 +234,11 @@ def replay(
     *,
     open_browser: bool = False,
     speed: float | None = None,
+    max_frames: int = MAX_FRAMES,
+    thin: bool = True,
 ) -> Path | None:
-    """``hdc-pin replay PLAN [--html OUT.html] [--speed S]``: write the HTML file, or serve live until Ctrl-C.
+    """``hdc-pin replay PLAN [--html OUT.html] [--speed S] [--max-frames N] [--no-thinning]``: write the
+    HTML file, or serve live until Ctrl-C.
 
     Returns:
         The HTML file written, or None after a live session.
@@ -241,6 +246,6 @@ def replay(
     if speed is not None:
         check_speed(speed)
     if html_out is not None:
-        return write_replay_html(plan, html_out, speed=speed)
-    replay_live(plan, open_browser=open_browser, speed=speed)
+        return write_replay_html(plan, html_out, speed=speed, max_frames=max_frames, thin=thin)
+    replay_live(plan, open_browser=open_browser, speed=speed, max_frames=max_frames, thin=thin)
     return None
