@@ -256,8 +256,9 @@ def reach(
         folder = Path(scratch.name)
     try:
         composed = problem.urdf_path is None
-        # a map folder holds the URDF its plans point at (robot.urdf): it can be moved or copied whole
-        urdf = folder / COMPOSED_URDF if composed or store is not None else plan_urdf_path(problem, folder / START_PLAN)
+        # the workers replay each plan against the model's own URDF (a Dask worker needs no view of the
+        # map folder for a URDF file); the map's files then point at its robot.urdf (MapFolder.record)
+        urdf = folder / COMPOSED_URDF if composed else plan_urdf_path(problem, folder / START_PLAN)
         rows = store.finished(lambda goal: goal_seed(task.planner.seed, goal)) if store is not None else {}
         classified = 0
         replanned = tuple(store.replanned) if store is not None else ()
@@ -268,7 +269,7 @@ def reach(
             store.begin(map_urdf_text(problem))
             classified = classify_old_rows(problem, store, rows)
             if not store.start_plan_ok():  # after robot.urdf: its replay reads it (a corrupt one is replaced)
-                store.write_start_plan(_start_plan(problem, folder, urdf))
+                store.write_start_plan(_start_plan(problem, folder, folder / COMPOSED_URDF))
         elif composed:
             (folder / COMPOSED_URDF).write_text(problem.arm.urdf_text, encoding="utf-8")
         if client is not None:

@@ -21,6 +21,7 @@ never mixes two maps.
 from __future__ import annotations
 
 import json
+import os
 import tempfile
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
@@ -58,6 +59,11 @@ def read_manifest(path: Path) -> dict:
     if stored.get("version") != VERSION:
         raise OutputError(path, f"map version {stored.get('version')!r}; this hdc-pin reads version {VERSION}")
     return stored
+
+
+def map_urdf_reference(index: int) -> str:
+    """``robot.urdf`` of the plan file of goal ``index``: the map's ``robot.urdf``, relative to the plan (``../robot.urdf``)."""
+    return Path(os.path.relpath(COMPOSED_URDF, Path(plan_name(index)).parent)).as_posix()
 
 
 def row_name(index: int) -> str:
@@ -256,8 +262,9 @@ class MapFolder:
         row = dict(outcome.row)
         index = int(row["index"])
         row["plan"] = None
-        if outcome.document is not None:
-            write_plan_document(self.folder / plan_name(index), outcome.document, compact=self.compact)  # OutputError if it cannot
+        if outcome.document is not None:  # pointing at the map's robot.urdf: the folder holds all its plans need
+            document = {**outcome.document, "robot": {**outcome.document["robot"], "urdf": map_urdf_reference(index)}}
+            write_plan_document(self.folder / plan_name(index), document, compact=self.compact)  # OutputError if it cannot
             row["plan"] = plan_name(index)
         row["worker_time"] = outcome.worker_time
         self.write_row(row)
