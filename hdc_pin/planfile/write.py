@@ -137,6 +137,7 @@ def write_plan(
     primitives: Sequence[int],
     durations: Sequence[float],
     result: dict | None = None,
+    compact: bool = False,
     continuous: JointPath | None = None,
 ) -> tuple[dict, dict]:
     """Roll out ``(P, T)`` densely (or take the ``continuous`` path, :func:`plan_document`),
@@ -149,6 +150,8 @@ def write_plan(
     entries of ``result`` (e.g. :meth:`hdc_pin.planner.PlanResult.result_block`).
     The outputs are checked first (:func:`check_plan_outputs`); if anything
     fails after the composed URDF was written, that file is put back as it was.
+    With ``compact`` the file is written in the compact encoding (version 2,
+    :mod:`hdc_pin.planfile.compact`); the document returned is the plain one.
 
     Returns:
         The document written and the replay report.
@@ -165,7 +168,7 @@ def write_plan(
         if composed:
             write_output(urdf, problem.arm.urdf_text, "the composed URDF")
         report = fill_result(doc, out, trajectory, result)
-        write_plan_document(out, doc)
+        write_plan_document(out, doc, compact=compact)
     except BaseException:
         if composed:  # leave the URDF as it was before
             with contextlib.suppress(OSError):
