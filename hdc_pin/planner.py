@@ -42,8 +42,8 @@ from .rollout import Segment
 from .search import Counts, Ledger, SearchContext, SearchIdea, build_ideas
 from .search.compress import compress
 from .search.context import Point, point_key
-from .search.neighbourhood import neighbours
 from .search.continuous import ContinuousOutcome, plan_continuous
+from .search.neighbourhood import neighbours
 from .search.optimal import OptimalOutcome, plan_optimal
 from .search.polish import polish
 from .search.steer import NO_WAYPOINT, Steering, arc_of

@@ -72,7 +72,7 @@ def test_continuous_ur5_plan_keeps_clear_of_collisions(tmp_path):
     problem = Problem.from_scenario(UR5_SCENARIO)
     result = plan(problem, options=problem.task.planner.replace(kind="continuous"))
     assert result.reached and result.mode == "continuous", result.optimal_reason
-    doc, report = write_plan(problem, tmp_path / "ur5.json", result.primitives, result.durations, result.result_block(), result.continuous)
+    doc, report = write_plan(problem, tmp_path / "ur5.json", result.primitives, result.durations, result.result_block(), continuous=result.continuous)
     assert doc["kind"] == "continuous" and doc["segments"] == []
     assert report["attitude_deviation_max"] <= 1e-9
     assert report["collision_distance_min"] >= problem.task.collision.collision_margin

@@ -39,6 +39,11 @@ from .flow import ProjectedFlow
 from .hermite import HermitePath
 from .symbolic import SymbolicArm, symbolic_arm
 
+#: The closing goes on over the chained flow (``max_step``) only from a path it closed to this
+#: over one part [rad or m], for at most this many more steps (each costs ``m`` flows): a path it
+#: could not close at one part is not closed by a finer flow, and chaining it there is slow.
+CHAINED_FROM, CHAINED_ITERATIONS = 1e-6, 10
+
 
 @dataclass(frozen=True, eq=False)
 class Piece:
@@ -225,7 +230,13 @@ class Realiser:
         self.field = _Field(arm)
 
     def __call__(
-        self, path: OptimalPath | HermitePath, goal: np.ndarray, tol: float = 1e-10, max_iterations: int = 30, spacing: float | None = None
+        self,
+        path: OptimalPath | HermitePath,
+        goal: np.ndarray,
+        tol: float = 1e-10,
+        max_iterations: int = 30,
+        spacing: float | None = None,
+        max_step: float | None = None,
     ) -> Realisation:
         """Close ``path`` (the optimiser's knots and times) on the world goal ``goal`` (3,) [m].
 
@@ -236,6 +247,12 @@ class Realiser:
             max_iterations: Most Gauss-Newton steps.
             spacing: The realised pieces are sampled so that no joint moves more than about
                 this between samples [rad] (at least ``steps`` RK4 steps per piece); None: ``steps``.
+            max_step: The residual flow's RK4 steps move no joint more than about this [rad]: each
+                interval's flow is chained over ``m`` equal parts (``m`` from the longest chord, the
+                same for all), and the pieces are sampled at least as finely, so the gaps the pieces
+                leave are the Gauss-Newton's, not the integrator's (the RK4 error falls as the step
+                to the fourth: on a 6 rad UR5 path at 16 intervals, 8 steps per interval left gaps
+                of 5e-5 rad, 16 steps 3.5e-6, 32 steps 2.1e-7). None: ``m = 1``.
         """
         field, arm = self.field, self.arm
         goal = np.asarray(goal, dtype=float)
@@ -244,48 +261,58 @@ class Realiser:
         dts = np.diff(times)
         rates = np.diff(knots, axis=0) / dts[:, None]
         c0 = ee_and_com_in_base(arm, field.data, arm.configuration(knots[0]))[1]  # start CoM (world = start base)
+        longest = 1.5 * float(np.abs(np.diff(knots, axis=0)).max())  # the chord bounds a piece's motion; 1.5 its bend
+        parts = 1 if max_step is None else max(1, math.ceil(longest / (self.steps * max_step)))
 
-        def residual(phis: np.ndarray, vs: np.ndarray) -> np.ndarray:
-            gaps = self.fine.ends(phis[:-1], vs, dts) - phis[1:]
-            return np.concatenate([gaps.ravel(), field.end_effector(phis[-1], c0) - goal])
+        def residual(phis: np.ndarray, vs: np.ndarray, parts: int) -> np.ndarray:
+            ends = phis[:-1]
+            for _ in range(parts):
+                ends = self.fine.ends(ends, vs, dts / parts)
+            return np.concatenate([(ends - phis[1:]).ravel(), field.end_effector(phis[-1], c0) - goal])
 
-        res = residual(knots, rates)
-        before = float(np.linalg.norm(res[-3:]))
-        iterations = 0
-        while np.abs(res).max() > tol and iterations < max_iterations:
-            iterations += 1
-            A_phi, A_v = self.coarse.jacobians(knots[:-1], rates, dts)
-            A = np.zeros((N * n + 3, 2 * N * n))  # columns: dphi_1..N, h dv_0..N-1
-            for k in range(N):
-                rows = slice(k * n, (k + 1) * n)
-                if k > 0:
-                    A[rows, (k - 1) * n : k * n] = A_phi[k]
-                A[rows, k * n : (k + 1) * n] -= np.eye(n)
-                A[rows, N * n + k * n : N * n + (k + 1) * n] = A_v[k] / dts[k]
-            A[N * n :, (N - 1) * n : N * n] = self.chain.jacobian(knots[-1])
-            AAt = A @ A.T
-            scale = float(np.trace(AAt)) / len(AAt)
-            accepted = False
-            # the Gauss-Newton step, halved until the residual drops; if none does, Levenberg-Marquardt
-            trials = [(0.0, 0.5**i) for i in range(10)] + [(10.0**e, 1.0) for e in range(-8, 3)]
-            for mu, step in trials:
-                try:
-                    delta = A.T @ np.linalg.solve(AAt + mu * scale * np.eye(len(AAt)), -res)
-                except np.linalg.LinAlgError:
-                    delta = np.linalg.lstsq(A, -res, rcond=None)[0]
-                trial_knots = knots.copy()
-                trial_knots[1:] += step * delta[: N * n].reshape(N, n)
-                trial_rates = rates + step * delta[N * n :].reshape(N, n) / dts[:, None]
-                trial = residual(trial_knots, trial_rates)
-                if np.linalg.norm(trial) < np.linalg.norm(res):
-                    knots, rates, res, accepted = trial_knots, trial_rates, trial, True
+        def newton(knots: np.ndarray, rates: np.ndarray, parts: int, most: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+            res, iterations = residual(knots, rates, parts), 0
+            while np.abs(res).max() > tol and iterations < most:
+                iterations += 1
+                A_phi, A_v = self.coarse.jacobians(knots[:-1], rates, dts)
+                A = np.zeros((N * n + 3, 2 * N * n))  # columns: dphi_1..N, h dv_0..N-1
+                for k in range(N):
+                    rows = slice(k * n, (k + 1) * n)
+                    if k > 0:
+                        A[rows, (k - 1) * n : k * n] = A_phi[k]
+                    A[rows, k * n : (k + 1) * n] -= np.eye(n)
+                    A[rows, N * n + k * n : N * n + (k + 1) * n] = A_v[k] / dts[k]
+                A[N * n :, (N - 1) * n : N * n] = self.chain.jacobian(knots[-1])
+                AAt = A @ A.T
+                scale = float(np.trace(AAt)) / len(AAt)
+                accepted = False
+                # the Gauss-Newton step, halved until the residual drops; if none does, Levenberg-Marquardt
+                trials = [(0.0, 0.5**i) for i in range(10)] + [(10.0**e, 1.0) for e in range(-8, 3)]
+                for mu, step in trials:
+                    try:
+                        delta = A.T @ np.linalg.solve(AAt + mu * scale * np.eye(len(AAt)), -res)
+                    except np.linalg.LinAlgError:
+                        delta = np.linalg.lstsq(A, -res, rcond=None)[0]
+                    trial_knots = knots.copy()
+                    trial_knots[1:] += step * delta[: N * n].reshape(N, n)
+                    trial_rates = rates + step * delta[N * n :].reshape(N, n) / dts[:, None]
+                    trial = residual(trial_knots, trial_rates, parts)
+                    if np.linalg.norm(trial) < np.linalg.norm(res):
+                        knots, rates, res, accepted = trial_knots, trial_rates, trial, True
+                        break
+                if not accepted:
                     break
-            if not accepted:
-                break
-        steps = [self.steps] * N
+            return knots, rates, res, iterations
+
+        before = float(np.linalg.norm(residual(knots, rates, 1)[-3:]))
+        knots, rates, res, iterations = newton(knots, rates, 1, max_iterations)
+        if parts > 1 and np.abs(res).max() <= CHAINED_FROM:  # closed at one part: finish on the chained flow
+            knots, rates, res, more = newton(knots, rates, parts, CHAINED_ITERATIONS)
+            iterations += more
+        steps = [self.steps * parts] * N
         if spacing is not None:  # the chord bounds a piece's motion to first order; 1.5 covers its bend
             chords = np.abs(np.diff(knots, axis=0)).max(axis=1)
-            steps = [max(self.steps, math.ceil(1.5 * c / spacing)) for c in chords]
+            steps = [max(self.steps * parts, math.ceil(1.5 * c / spacing)) for c in chords]
         pieces = tuple(_segment(field, knots[k], rates[k], times[k], dts[k], steps[k]) for k in range(N))
         gaps = np.array([pieces[k].joints[-1] - knots[k + 1] for k in range(N)])
         reactionless = max(float(np.abs(field.coupling(x) @ r).max()) for p in pieces for x, r in zip(p.joints, p.rates))

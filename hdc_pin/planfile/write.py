@@ -137,6 +137,7 @@ def write_plan(
     primitives: Sequence[int],
     durations: Sequence[float],
     result: dict | None = None,
+    *,
     compact: bool = False,
     continuous: JointPath | None = None,
 ) -> tuple[dict, dict]:

@@ -38,12 +38,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .context import SearchContext
-from .optimal import colliding_pairs, optimizer_for, realiser_for, solve_clear
+from .optimal import colliding_pairs, realiser_for, timed_solve
 
 #: Largest attitude deviation of the joined pieces, measured here as verify does (cubic
 #: Hermite samples, all six momentum rows) [rad]. The joins' leftover gaps (the residual flow's
 #: RK4 error: 5e-5 rad on a 6 rad UR5 path at 16 intervals) show in it, so it decides.
 ATTITUDE_TOL = 1e-7
+#: Largest joint motion of one RK4 step of the closing's flow [rad] (``Realiser(max_step=...)``).
+RK4_STEP = 0.005
 
 
 @dataclass
@@ -96,17 +98,14 @@ def plan_continuous(ctx: SearchContext, deadline: float | None = None) -> Contin
             why.append("the time limit was reached in the continuous stage")
             break
         outcome.intervals = intervals
-        t0 = time.perf_counter()
-        optimizer = optimizer_for(problem, options, intervals)
-        path, _, still_close = solve_clear(problem, optimizer)
+        _, path, _, still_close = timed_solve(problem, options, intervals, stages)
         t1 = time.perf_counter()
-        stages["optimiser"] = stages.get("optimiser", 0.0) + (t1 - t0)
         if not path.success:
             why.append(f"the trajectory optimiser did not converge at {intervals} intervals ({path.failure()})")
             intervals *= 2
             continue
         outcome.continuous_arc = path.arc
-        closed = realiser_for(problem)(path, problem.goal, spacing=problem.task.rollout.sample_spacing)
+        closed = realiser_for(problem)(path, problem.goal, spacing=problem.task.rollout.sample_spacing, max_step=RK4_STEP)
         stages["realisation"] = stages.get("realisation", 0.0) + (time.perf_counter() - t1)
         outcome.closure = {
             "max_gap": closed.max_gap,

@@ -216,6 +216,16 @@ def solve_clear(
     return path, held, colliding_pairs(problem, path.dense(CLEARANCE_SAMPLES)) if path.success else set()
 
 
+def timed_solve(problem: Problem, options: PlannerOptions, intervals: int, stages: dict) -> tuple[Optimizers, object, set[int], set[int]]:
+    """:func:`solve_clear` from the start at ``intervals``, its wall time added to ``stages["optimiser"]``:
+    the optimisers, the path, the pairs held and those still too close."""
+    t0 = time.perf_counter()
+    optimizers = optimizer_for(problem, options, intervals)
+    path, held, still_close = solve_clear(problem, optimizers)
+    stages["optimiser"] = stages.get("optimiser", 0.0) + (time.perf_counter() - t0)
+    return optimizers, path, held, still_close
+
+
 def plan_optimal(ctx: SearchContext, deadline: float | None = None) -> OptimalOutcome:
     """Optimise, realise and polish a path to the goal (see the module docstring)."""
     problem, options = ctx.problem, ctx.options
@@ -227,11 +237,8 @@ def plan_optimal(ctx: SearchContext, deadline: float | None = None) -> OptimalOu
             outcome.reason = outcome.reason or "the time limit was reached in the optimal stage"
             break
         outcome.intervals = intervals
-        t0 = time.perf_counter()
-        optimizer = optimizer_for(problem, options, intervals)
-        path, held, still_close = solve_clear(problem, optimizer)
+        optimizer, path, held, still_close = timed_solve(problem, options, intervals, stages)
         t1 = time.perf_counter()
-        stages["optimiser"] = stages.get("optimiser", 0.0) + (t1 - t0)
         if not path.success:
             outcome.reason = f"the trajectory optimiser did not converge at {intervals} intervals ({path.failure()})"
             intervals *= 2
