@@ -125,18 +125,25 @@ def chain_for(problem: Problem):
 
 
 class Optimizers:
-    """The Hermite-Simpson optimiser of an arm for some options and intervals, twice: without clearance
-    rows (``free``), and with them (:meth:`clear`, built when first needed; None when the options or the
-    model carry no collision constraints).
+    """The Hermite-Simpson optimiser of an arm for some options and intervals, with the clearance rows
+    (:meth:`clear`; None when the options or the model carry no collision constraints) and without them
+    (:attr:`free`), each built when first needed (once per process).
 
-    The first solve of :func:`solve_clear` holds no pair, and runs on ``free``: rows of pairs that are
-    not held still cost, and change IPOPT's path. Measured on Kinova random target 2 (16 intervals):
-    with all 96 clearance rows free, 0.17 s per iteration and no convergence in 20 s (118 iterations);
-    without them, 0.075 s per iteration (the exact Hessian is 3.9 of the 5.1 s) and converged in 68.
+    :func:`solve_clear` solves on the NLP with the rows whenever there is one, its first solve too
+    (holding no pair). Rows of pairs that are not held still cost: on Kinova random target 2 (16
+    intervals) 0.17 s per iteration and no convergence in 20 s with all of them free, against 0.075 s
+    and 68 iterations on the NLP without rows. But a first solve without the rows was measured and not
+    kept: IPOPT then ends on other paths, and on 20 random-configuration targets (UR5, Panda, UR10,
+    xArm 7, Bravo 7; optimal mode, 60 s) the stage reached fewer of them (docs/method.md).
     """
 
-    def __init__(self, free, build_clear) -> None:
-        self.free, self._build_clear = free, build_clear
+    def __init__(self, build_free, build_clear) -> None:
+        self._build_free, self._build_clear = build_free, build_clear
+
+    @property
+    def free(self):
+        """The optimiser without clearance rows."""
+        return self._build_free()
 
     @property
     def has_clearance(self) -> bool:
@@ -144,12 +151,12 @@ class Optimizers:
         return self._build_clear is not None
 
     def clear(self):
-        """The optimiser with the clearance rows (built once per process)."""
+        """The optimiser with the clearance rows."""
         return self._build_clear()
 
     def com(self, phi: np.ndarray) -> np.ndarray:
         """The centre of mass in the base frame at joints ``phi`` [m] (:meth:`HermiteOptimizer.com`)."""
-        return self.free.com(phi)
+        return (self.clear() if self.has_clearance else self.free).com(phi)
 
 
 def optimizer_for(problem: Problem, options: PlannerOptions, intervals: int) -> Optimizers:
@@ -168,7 +175,7 @@ def optimizer_for(problem: Problem, options: PlannerOptions, intervals: int) -> 
     def get(clear: bool):
         return cached((_arm_key(problem), intervals, clear, options.limit_margin, margin if clear else None), lambda: build(clear))
 
-    return Optimizers(get(False), (lambda: get(True)) if wants_clear else None)
+    return Optimizers(lambda: get(False), (lambda: get(True)) if wants_clear else None)
 
 
 def realiser_for(problem: Problem):
@@ -193,18 +200,14 @@ def solve_clear(
     """The optimiser's path to the goal, re-solved with the clearance of the pairs it brings too close
     held (module docstring), from the problem's start or from the joints ``start`` (the goal then
     taken in the base frame there, :meth:`HermiteOptimizer.com`), from ``guess`` (None: the straight
-    line to an IK solution), with the pairs ``held`` held from the first solve (else the first solve
-    runs without clearance rows, :class:`Optimizers`). Returns the last path, the pairs held and the
-    pairs still too close along it."""
+    line to an IK solution), with the pairs ``held`` held from the first solve. Returns the last path,
+    the pairs held and the pairs still too close along it."""
     phi0 = problem.start if start is None else np.asarray(start, dtype=float)
     goal = problem.goal if start is None else problem.goal + optimizers.com(phi0) - optimizers.com(problem.start)
     held = set(held)
-    if held and optimizers.has_clearance:
-        path = optimizers.clear().solve(phi0, goal, guess=guess, active_pairs=held)
-    else:
-        path = optimizers.free.solve(phi0, goal, guess=guess)
     if not optimizers.has_clearance:
-        return path, held, set()
+        return optimizers.free.solve(phi0, goal, guess=guess), held, set()
+    path = optimizers.clear().solve(phi0, goal, guess=guess, active_pairs=held)
     for _ in range(CLEARANCE_ROUNDS):
         if not path.success:
             break
