@@ -16,8 +16,8 @@ moves every joint at once along the reaction null space:
    last sample moved onto the next knot. The attitude is then held to the
    integrator's accuracy, not by construction as with primitives: the stage
    measures it as verify does and keeps the path only below
-   :data:`ATTITUDE_TOL` (``hdc-pin verify`` measures it again, 1e-12 to
-   1e-11 rad on the scenarios).
+   :data:`ATTITUDE_TOL` (``hdc-pin verify`` measures it again, 1e-14 to
+   1e-12 rad on the scenarios).
 3. **Check** the samples: goal within the tolerance, joint-limit margin
    (``planner.limit_margin``), and no pair closer than the collision margin on
    the real geometry (every sample).
