@@ -57,8 +57,7 @@ def continuous_arc(result, goal: Problem, options: PlannerOptions) -> float | No
     stage's where it ran, else the optimiser alone (None where it does not converge)."""
     if result.continuous_arc is not None:
         return result.continuous_arc
-    optimizers = optimizer_for(goal, options, options.optimal_intervals)
-    path = (optimizers.clear() if optimizers.has_clearance else optimizers.free).solve(goal.start, goal.goal)
+    path = optimizer_for(goal, options, options.optimal_intervals).solve(goal.start, goal.goal)
     return path.arc if path.success else None
 
 

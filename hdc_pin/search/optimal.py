@@ -61,8 +61,8 @@ ARC_ITERATIONS = 3
 #: Re-solves with more collision pairs held, and the checked samples per optimiser interval.
 CLEARANCE_ROUNDS, CLEARANCE_SAMPLES = 3, 8
 #: RK4 steps per interval of the realiser's residual flow and of its Jacobian's. Building the
-#: flows dominates (Panda: 8.1 s for (32, 8), 2.8 s for (8, 2)); the pieces' gaps stay below
-#: 1e-13 rad with (8, 2) on the scenarios, and the closed path is sampled finer anyway.
+#: flows dominates (Panda: 8.1 s for (32, 8), 2.8 s for (8, 2)); longer intervals chain the flow
+#: (:mod:`.continuous`, ``RK4_STEP``) instead of building a finer one.
 REALISER_STEPS = (8, 2)
 
 
@@ -124,47 +124,21 @@ def chain_for(problem: Problem):
     return cached(("chain", _arm_key(problem)), lambda: symbolic_arm(problem.arm))
 
 
-class Optimizers:
-    """The Hermite-Simpson optimiser of an arm for some options and intervals, with the clearance rows
-    (:meth:`clear`; None when the options or the model carry no collision constraints) and without them
-    (:attr:`free`), each built when first needed (once per process).
+def optimizer_for(problem: Problem, options: PlannerOptions, intervals: int):
+    """The Hermite-Simpson optimiser of the problem's arm for these options and intervals (built once per process).
 
-    :func:`solve_clear` solves on the NLP with the rows whenever there is one, its first solve too
-    (holding no pair). Rows of pairs that are not held still cost: on Kinova random target 2 (16
-    intervals) 0.17 s per iteration and no convergence in 20 s with all of them free, against 0.075 s
-    and 68 iterations on the NLP without rows. But a first solve without the rows was measured and not
-    kept: IPOPT then ends on other paths, and on 20 random-configuration targets (UR5, Panda, UR10,
-    xArm 7, Bravo 7; optimal mode, 60 s) the stage reached fewer of them (docs/method.md).
+    It carries the clearance rows of every checked pair when collisions are constraints, and the
+    first solve of :func:`solve_clear` holds none of them. The rows of pairs not held still cost (on
+    Kinova random target 2, 16 intervals: 0.17 s per IPOPT iteration and no convergence in 20 s,
+    against 0.075 s and 68 iterations on an NLP built without rows), but a first solve without them
+    was measured and not kept: IPOPT ends on other paths there, and the stage reached 14 of 20
+    random-configuration targets against 16 (docs/method.md, "Collisions, lazily").
     """
-
-    def __init__(self, build_free, build_clear) -> None:
-        self._build_free, self._build_clear = build_free, build_clear
-
-    @property
-    def free(self):
-        """The optimiser without clearance rows."""
-        return self._build_free()
-
-    @property
-    def has_clearance(self) -> bool:
-        """Collisions are constraints of the optimiser (:meth:`clear` gives it)."""
-        return self._build_clear is not None
-
-    def clear(self):
-        """The optimiser with the clearance rows."""
-        return self._build_clear()
-
-    def com(self, phi: np.ndarray) -> np.ndarray:
-        """The centre of mass in the base frame at joints ``phi`` [m] (:meth:`HermiteOptimizer.com`)."""
-        return (self.clear() if self.has_clearance else self.free).com(phi)
-
-
-def optimizer_for(problem: Problem, options: PlannerOptions, intervals: int) -> Optimizers:
-    """The optimisers of the problem's arm for these options and intervals (each built once per process)."""
-    wants_clear = problem.avoids_collisions and options.optimal_clearance
+    clear = problem.avoids_collisions and options.optimal_clearance
     margin = problem.task.collision.collision_margin
+    key = (_arm_key(problem), intervals, clear, options.limit_margin, margin if clear else None)
 
-    def build(clear: bool):
+    def build():
         from ..optimal.clearance import clearance_constraints  # CasADi: imported when the stage runs
         from ..optimal.hermite import HermiteOptimizer
 
@@ -172,10 +146,7 @@ def optimizer_for(problem: Problem, options: PlannerOptions, intervals: int) -> 
         clearance = clearance_constraints(chain, problem.collision_checker, margin + CLEARANCE_SAFETY) if clear else None
         return HermiteOptimizer(problem.arm, intervals=intervals, limit_margin=4 * options.limit_margin, chain=chain, clearance=clearance)
 
-    def get(clear: bool):
-        return cached((_arm_key(problem), intervals, clear, options.limit_margin, margin if clear else None), lambda: build(clear))
-
-    return Optimizers(lambda: get(False), (lambda: get(True)) if wants_clear else None)
+    return cached(key, build)
 
 
 def realiser_for(problem: Problem):
@@ -195,7 +166,7 @@ def colliding_pairs(problem: Problem, joints: np.ndarray) -> set[int]:
 
 
 def solve_clear(
-    problem: Problem, optimizers: Optimizers, start: np.ndarray | None = None, guess=None, held: Collection[int] = ()
+    problem: Problem, optimizer, start: np.ndarray | None = None, guess=None, held: Collection[int] = ()
 ) -> tuple[object, set[int], set[int]]:
     """The optimiser's path to the goal, re-solved with the clearance of the pairs it brings too close
     held (module docstring), from the problem's start or from the joints ``start`` (the goal then
@@ -203,11 +174,11 @@ def solve_clear(
     line to an IK solution), with the pairs ``held`` held from the first solve. Returns the last path,
     the pairs held and the pairs still too close along it."""
     phi0 = problem.start if start is None else np.asarray(start, dtype=float)
-    goal = problem.goal if start is None else problem.goal + optimizers.com(phi0) - optimizers.com(problem.start)
+    goal = problem.goal if start is None else problem.goal + optimizer.com(phi0) - optimizer.com(problem.start)
     held = set(held)
-    if not optimizers.has_clearance:
-        return optimizers.free.solve(phi0, goal, guess=guess), held, set()
-    path = optimizers.clear().solve(phi0, goal, guess=guess, active_pairs=held)
+    path = optimizer.solve(phi0, goal, guess=guess, active_pairs=held)
+    if not optimizer.has_clearance:
+        return path, held, set()
     for _ in range(CLEARANCE_ROUNDS):
         if not path.success:
             break
@@ -215,18 +186,18 @@ def solve_clear(
         if not close or close <= held:
             return path, held, close
         held |= close
-        path = optimizers.clear().solve(phi0, goal, guess=path, active_pairs=held)
+        path = optimizer.solve(phi0, goal, guess=path, active_pairs=held)
     return path, held, colliding_pairs(problem, path.dense(CLEARANCE_SAMPLES)) if path.success else set()
 
 
-def timed_solve(problem: Problem, options: PlannerOptions, intervals: int, stages: dict) -> tuple[Optimizers, object, set[int], set[int]]:
+def timed_solve(problem: Problem, options: PlannerOptions, intervals: int, stages: dict) -> tuple[object, object, set[int], set[int]]:
     """:func:`solve_clear` from the start at ``intervals``, its wall time added to ``stages["optimiser"]``:
-    the optimisers, the path, the pairs held and those still too close."""
+    the optimiser, the path, the pairs held and those still too close."""
     t0 = time.perf_counter()
-    optimizers = optimizer_for(problem, options, intervals)
-    path, held, still_close = solve_clear(problem, optimizers)
+    optimizer = optimizer_for(problem, options, intervals)
+    path, held, still_close = solve_clear(problem, optimizer)
     stages["optimiser"] = stages.get("optimiser", 0.0) + (time.perf_counter() - t0)
-    return optimizers, path, held, still_close
+    return optimizer, path, held, still_close
 
 
 def plan_optimal(ctx: SearchContext, deadline: float | None = None) -> OptimalOutcome:
