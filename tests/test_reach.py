@@ -82,7 +82,7 @@ def _read_csv(path: Path) -> list[dict]:
     def value(key, text):
         if text == "":
             return None
-        if key in ("reached",):
+        if key in ("reached", "proven"):
             return text == "true"
         if key in ("index", "seed", "segments", "evaluations"):
             return int(text)

@@ -77,14 +77,17 @@ def test_map_classifies_every_goal(shells, capsys):
         assert (row["class"] == "reached") == row["reached"]
         if row["class"] == "kinematically_unreachable":
             assert row["ik_distance"] > tolerance and f"best {row['ik_distance']:.4g} m" in row["reason"]
+            assert row["proven"] is True and "proven by branch and bound over the box of the limits" in row["reason"]
         else:
+            assert row["proven"] is None
             assert row["ik_distance"] <= tolerance  # a reached goal's plan ends at a solution: the search finds one
         if row["class"] == "not_reached":
             assert "evaluations was spent" in row["reason"]  # the planner's own reason
     table = hdc_pin.load_map(shells)
     assert table.class_counts == EXPECTED and [r["index"] for r in table.rows] == list(range(6))
     assert main(["reach", str(PAPER_SCENARIO), "--out", str(shells), *SHELLS]) == 0  # finished: the counts printed
-    assert "classes: 3 reached, 1 not reached, 2 kinematically unreachable, 0 failed" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "classes: 3 reached, 1 not reached, 2 kinematically unreachable, 0 failed; 2 of the 2 kinematically unreachable proven so" in printed
 
 
 def test_parquet_loads_with_dask_as_the_csv(shells):
@@ -153,6 +156,20 @@ def test_a_map_made_before_the_classes_loads_and_is_classified_on_resume(shells,
         assert (a["class"], a["ik_distance"], a["error"], a["evaluations"]) == (b["class"], b["ik_distance"], b["error"], b["evaluations"])
     assert all("class" in json.loads(p.read_text()) for p in (old / "goals").glob("*.json"))
     assert (old / "results.parquet").is_file()
+
+
+def test_a_map_made_before_the_proofs_is_proven_on_resume(shells, tmp_path, capsys):
+    old = tmp_path / "old"
+    shutil.copytree(shells, old)
+    for path in (old / "goals").glob("*.json"):  # the row files of a map of stop 25: classes, no proofs
+        row = json.loads(path.read_text())
+        row.pop("proven")
+        row["reason"] = row["reason"] and row["reason"].split("; proven")[0]
+        path.write_text(json.dumps(row))
+    capsys.readouterr()
+    assert main(["reach", str(PAPER_SCENARIO), "--out", str(old), *SHELLS]) == 0
+    assert "classified 2 goals of a map made before the classes or the proofs" in capsys.readouterr().out
+    assert [r["proven"] for r in read_table_csv(old / "results.csv")] == [r["proven"] for r in read_table_csv(shells / "results.csv")]
 
 
 def test_a_row_whose_class_disagrees_is_planned_again(shells, tmp_path, capsys):

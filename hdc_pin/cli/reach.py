@@ -197,7 +197,7 @@ def run_reach(args: argparse.Namespace) -> int:
             f"(first: {table.replanned[0]})"
         )
     if table.classified:
-        print(f"classified {table.classified} goals of a map made before the classes (kinematic check; not planned again)")
+        print(f"classified {table.classified} goals of a map made before the classes or the proofs (kinematic check, proof; not planned again)")
     reached = sum(r["reached"] is True for r in table.rows)
     failed = sum(r["stop"] == "failed" for r in table.rows)
     print(
@@ -205,7 +205,11 @@ def run_reach(args: argparse.Namespace) -> int:
         f"{failed} failed, on {where}"
     )
     counts = table.class_counts
-    print("classes: " + ", ".join(f"{n} {name.replace('_', ' ')}" for name, n in counts.items()))
+    proven = sum(r.get("proven") is True for r in table.rows)
+    print(
+        "classes: " + ", ".join(f"{n} {name.replace('_', ' ')}" for name, n in counts.items())
+        + f"; {proven} of the {counts['kinematically_unreachable']} kinematically unreachable proven so (branch and bound)"
+    )
     print(f"wrote {args.out / TABLE} and {args.out / PARQUET}")
     missing = len(goal_set) - len(table)
     if missing:  # a cluster that cancelled goals: they are planned by the next run

@@ -40,10 +40,11 @@ from ..planfile.write import plan_document, plan_urdf_path
 from ..problem import Problem
 from ..task import PlanningTask
 from .goals import GoalSet, as_goal_set
+from .proof import prove_unreachable
 from .runners import DaskRunner, LocalRunner
 from .store import COMPOSED_URDF, MANIFEST, START_PLAN, TABLE, MapFolder, plan_name, read_manifest
 from .table import read_table_csv, table_csv
-from .worker import CLASSES, COLUMNS, FAILED, GoalJob, classify
+from .worker import CLASSES, COLUMNS, FAILED, UNREACHABLE, GoalJob, classify
 
 #: Seconds between two rewrites of ``results.csv`` during a map (each row file is written at once).
 TABLE_INTERVAL = 5.0
@@ -89,7 +90,7 @@ class ReachTable:
         resumed: Goals that were finished in the folder before this run.
         replanned: Row files found in the folder that disagreed with the map (and why):
             their goals were planned again (:meth:`~hdc_pin.reachability.store.MapFolder.finished`).
-        classified: Finished goals of an older map (no ``class``) classified by this run (:func:`classify_old_rows`).
+        classified: Finished goals of an older map (no ``class``, or unreachable without ``proven``) classified or proven by this run (:func:`classify_old_rows`).
     """
 
     rows: tuple[dict, ...]
@@ -170,16 +171,22 @@ def map_urdf_text(problem: Problem) -> str:
 
 
 def classify_old_rows(problem: Problem, store: MapFolder, rows: dict[int, dict]) -> int:
-    """Classify the finished rows of a map made before the class columns (no ``class``), rewrite their
-    row files; returns how many. The kinematic check runs here, with the row's seed
+    """Classify the finished rows of a map made before the class columns (no ``class``), and prove the
+    kinematically unreachable rows of a map made before the proofs (no ``proven``); rewrite their row
+    files; returns how many. The kinematic check runs here, with the row's seed
     (:func:`~hdc_pin.reachability.worker.classify`); the planner's reason is not known any more."""
     count = 0
     for index in sorted(rows):
         row = rows[index]
         if "class" in row:
+            if row["class"] == UNREACHABLE and "proven" not in row:  # classified before the proofs: prove it now
+                proof = prove_unreachable(problem.with_goal((row["goal_x"], row["goal_y"], row["goal_z"])))
+                row.update(proven=proof.proven, reason=f"{row['reason']}; {proof.describe()}")
+                store.write_row(row)
+                count += 1
             continue
         if row["stop"] == FAILED:
-            row.update({"class": FAILED, "reason": row["failure"], "ik_distance": None})
+            row.update({"class": FAILED, "reason": row["failure"], "ik_distance": None, "proven": None})
         else:
             goal = problem.with_goal((row["goal_x"], row["goal_y"], row["goal_z"]))
             row.update(classify(goal, row, row["seed"], f"the planner stopped: {row['stop']} (planned before reasons were recorded)"))

@@ -46,6 +46,7 @@ ROW_TYPES = {
     "class": (TEXT, False),
     "reason": (TEXT, True),
     "ik_distance": (NUMBER, True),
+    "proven": (bool, True),
 }
 
 
@@ -77,6 +78,8 @@ def class_problem(row: dict) -> str | None:
         return f"has class = {row['class']!r} with reached = {row.get('reached')!r}"
     if (row["class"] == "failed") != (row.get("stop") == "failed"):
         return f"has class = {row['class']!r} with stop = {row.get('stop')!r}"
+    if row.get("proven") is not None and row["class"] != "kinematically_unreachable":
+        return f"has class = {row['class']!r} with proven = {row['proven']!r} (a proof is of an unreachable goal)"
     return None
 
 

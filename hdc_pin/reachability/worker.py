@@ -32,6 +32,7 @@ from ..planner import explain, plan
 from ..problem import Problem
 from ..task import PlanningTask
 from .kinematic import kinematic_check
+from .proof import prove_unreachable
 
 #: Columns of the results table, in order (docs/formats.md, "hdc-pin reach").
 COLUMNS = (
@@ -55,14 +56,15 @@ COLUMNS = (
     "class",
     "reason",
     "ik_distance",
+    "proven",
 )
 #: The classes of a goal (column ``class``): the planner reached it; it did not, though the goal is in
 #: the kinematic workspace (or not shown outside it); no configuration within the limits and clear of
 #: collisions puts the end effector there (:mod:`hdc_pin.reachability.kinematic`); the goal raised.
 REACHED, NOT_REACHED, UNREACHABLE, FAILED = "reached", "not_reached", "kinematically_unreachable", "failed"
 CLASSES = (REACHED, NOT_REACHED, UNREACHABLE, FAILED)
-#: The columns added with the classes: row files and tables written before them lack these.
-CLASS_COLUMNS = ("class", "reason", "ik_distance")
+#: The columns added with the classes (``proven`` after them): row files and tables written before lack these.
+CLASS_COLUMNS = ("class", "reason", "ik_distance", "proven")
 
 
 class GoalJob(NamedTuple):
@@ -141,14 +143,18 @@ def classify(problem, row: dict, seed: int, reason: str | None) -> dict:
     (:func:`~hdc_pin.reachability.kinematic.kinematic_check`, seeded with ``seed``) decides between
     ``kinematically_unreachable`` (its evidence as the reason) and ``not_reached`` (the planner's ``reason``).
     ``ik_distance`` is the check's best distance [m] (None if every solution collides); it is run for
-    reached goals too (their plan is the witness; the distance checks the search)."""
+    reached goals too (their plan is the witness; the distance checks the search). For an unreachable
+    goal the branch and bound of :func:`~hdc_pin.reachability.proof.prove_unreachable` then tries to prove
+    it so: ``proven`` is its outcome (None for the other classes), its words end the reason."""
     check = kinematic_check(problem, seed)
     distance = check.best_distance if math.isfinite(check.best_distance) else None
     if row["reached"]:
-        return {"class": REACHED, "reason": None, "ik_distance": distance}
+        return {"class": REACHED, "reason": None, "ik_distance": distance, "proven": None}
     if not check.reachable:
-        return {"class": UNREACHABLE, "reason": check.describe(), "ik_distance": distance}
-    return {"class": NOT_REACHED, "reason": reason or f"the planner stopped: {row['stop']}", "ik_distance": distance}
+        proof = prove_unreachable(problem)
+        reason = f"{check.describe()}; {proof.describe()}"
+        return {"class": UNREACHABLE, "reason": reason, "ik_distance": distance, "proven": proof.proven}
+    return {"class": NOT_REACHED, "reason": reason or f"the planner stopped: {row['stop']}", "ik_distance": distance, "proven": None}
 
 
 def plan_goal(task: PlanningTask, job: GoalJob) -> GoalOutcome:
