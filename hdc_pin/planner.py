@@ -90,6 +90,7 @@ class PlanResult:
         continuous: ``planner.kind = "continuous"``: the closed path's samples
             (:class:`hdc_pin.optimal.realise.JointPath`) the plan file holds, or None (the plan is ``(P, T)``).
         closure: ``planner.kind = "continuous"``: how closely the path was closed (gap, end-effector error).
+        joint_error: Of a joint goal: largest joint error at the end of the plan [rad] (None otherwise).
     """
 
     reached: bool
@@ -120,6 +121,7 @@ class PlanResult:
     optimal_reason: str | None = None
     continuous: object | None = None
     closure: dict = field(default_factory=dict)
+    joint_error: float | None = None
 
     def result_block(self, reason: str | None = None, **extra) -> dict:
         """The planner's entries of a plan file's ``result`` block (docs/formats.md, "result").
@@ -145,6 +147,7 @@ class PlanResult:
             **({"stages": self.stages} if self.stages else {}),
             **({"optimal_reason": self.optimal_reason} if self.optimal_reason else {}),
             **({"closure": self.closure} if self.closure else {}),
+            **({"planner_joint_error": self.joint_error} if self.joint_error is not None else {}),
             **({"reason": reason} if reason else {}),
             **extra,
         }
@@ -251,6 +254,8 @@ def plan(
         return _result(ctx, None, c0, x0, stop="unreachable", mode=named)
     if options.kind == "continuous":
         return _continuous_result(ctx, plan_continuous(ctx, deadline))
+    if problem.joint_goal:  # primitives to a joint goal: the steering descends on the joints
+        return _plan_long(ctx, (), deadline, None)
     prefix: tuple[Segment, ...] = ()
     slots = None
     stages: dict[str, float] = {}
@@ -323,6 +328,7 @@ def _continuous_result(ctx: SearchContext, outcome: ContinuousOutcome) -> PlanRe
         optimal_reason=outcome.reason or None,
         continuous=outcome.path,
         closure=outcome.closure,
+        joint_error=outcome.joint_error,
     )
 
 
@@ -377,6 +383,10 @@ def _result(
         except SingularPrimitive as e:
             best = ctx.fine().memo[key] = dataclasses.replace(best, singular=e.primitive)
     reached = ctx.feasible(best) and best.error <= ctx.problem.tolerance
+    joint_error = None
+    if ctx.problem.joint_goal:
+        joint_error = float(np.abs(best.joints - ctx.problem.goal_joints).max())
+        reached = reached and joint_error <= ctx.problem.task.goal.joint_tolerance
     gap = None
     if ctx.fidelity == "fast":  # how far the search's rollout of the answer was from the plan's
         fast = ctx.memo.get(key) or ctx.problem.evaluate(*key, fidelity="fast")
@@ -409,6 +419,7 @@ def _result(
         segment_count=sum(1 for p, t in zip(c, x) if p != 0 and t > 0),
         colliding_pair=None if best.first_collision is None else best.first_collision[1].pair,
         fidelity_gap=gap,
+        joint_error=joint_error,
         **(extras or {}),
     )
 
@@ -457,9 +468,9 @@ def _plan_long(ctx: SearchContext, prefix: tuple[Segment, ...], deadline: float 
     compression = None
     for _ in range(LONG_REPAIRS + 1):
         with ctx.ledger.charge("steer"):
-            steered = Steering(ctx, deadline).run(prefix)
+            steered = Steering(ctx, deadline, joint_goal=ctx.problem.joint_goal).run(prefix)
         segments = list(steered.segments)
-        if ctx.options.compress and steered.stop == "target_reached":
+        if ctx.options.compress and steered.stop == "target_reached" and not ctx.problem.joint_goal:  # it shortens to a point
             before = (len(segments), arc_of(segments))
             with ctx.ledger.charge("compress"):
                 segments = compress(ctx, segments)
@@ -521,6 +532,8 @@ def explain(result: PlanResult, problem: Problem) -> str:
     if result.mode in ("optimal", "continuous"):
         return f"{result.mode} stage: {result.optimal_reason or 'the realised path misses the goal'}"
     why = _explain_search(result, problem)
+    if result.joint_error is not None:
+        why += f"; largest joint error {result.joint_error:.3g} rad (goal.joint_tolerance {problem.task.goal.joint_tolerance:g} rad)"
     return f"{why}; optimal stage: {result.optimal_reason}" if result.optimal_reason else why
 
 

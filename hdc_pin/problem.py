@@ -176,7 +176,8 @@ class Problem:
         collision_checker: The collision checker, or None if the model has no checked pair.
         disabled_collision_pairs: Link pairs never checked (the SRDF's).
         start: (n,) start joints [rad].
-        goal: (3,) goal position, world frame [m].
+        goal: (3,) goal position, world frame [m] (of a joint goal: where its joints put the end effector).
+        goal_joints: (n,) a joint-configuration goal [rad], or None (an end-effector goal).
         tolerance: Goal tolerance [m].
         slots: h, the number of slots of the search space ``(P, T)``.
         primitive_count: z, the number of primitives of the arm.
@@ -203,6 +204,7 @@ class Problem:
         self.collision_checker, self.disabled_collision_pairs = _collision_checker(task, arm, self.start)
         self.rollout: RolloutBackend = make_rollout(arm, self.start, rollout)
         self._fast_rollouts: dict[float, RolloutBackend] = {}  # by goal tolerance; shared by with_goal copies
+        self.goal_joints = self._goal_joints(task)
         self.goal = self._goal_position(task)
         self.tolerance = task.goal.tolerance
         self.slots = space.segments
@@ -236,15 +238,19 @@ class Problem:
         return require_velocity_limits(arm, str(task.robot.urdf or task.robot.arm or "the URDF")), accelerations
 
     @classmethod
-    def from_scenario(cls, path: str | Path, target: Sequence[float] | None = None) -> Problem:
-        """Load a scenario file (optionally replacing its goal by ``target`` [m]) and build the problem."""
+    def from_scenario(cls, path: str | Path, target: Sequence[float] | None = None, target_joints: Sequence[float] | None = None) -> Problem:
+        """Load a scenario file (optionally replacing its goal by ``target`` [m], or by the joint goal
+        ``target_joints`` [rad]) and build the problem."""
         task = load_task(path)
+        if target_joints is not None:
+            return cls(task.with_joint_goal(target_joints))
         return cls(task if target is None else task.with_goal(target))
 
     def with_goal(self, goal: Sequence[float]) -> Problem:
         """The problem of another goal position (world frame [m]), sharing model, geometry and rollout."""
         other = copy.copy(self)
         other.task = self.task.with_goal(goal, key="goal")
+        other.goal_joints = None
         other.goal = other._goal_position(other.task)
         return other
 
@@ -257,7 +263,36 @@ class Problem:
         """A problem pickles as its task and is rebuilt from it (models and data do not travel)."""
         return (Problem, (self.task,))
 
+    def _goal_joints(self, task: PlanningTask) -> np.ndarray | None:
+        """The joints of a joint goal (n,) [rad], checked: one per planned joint, within the limits less
+        ``planner.limit_margin``, clear of collisions by the margin; None for an end-effector goal."""
+        if task.goal.joints is None:
+            return None
+        arm, margin = self.arm, task.planner.limit_margin
+        goal = np.asarray(task.goal.joints, dtype=float)
+        if goal.shape != (arm.n,):
+            raise ScenarioError(task.goal_key, f"has {goal.size} values, the arm has {arm.n} joints ({', '.join(arm.joint_names)})")
+        room = arm.limit_margin(goal)
+        if np.any(room < margin):
+            j = int(np.argmin(room))
+            where = "outside its limits" if room[j] < 0 else f"within planner.limit_margin = {margin:g} rad of its limits"
+            raise ScenarioError(
+                task.goal_key,
+                f"joint {arm.joint_names[j]!r} is to end at {goal[j]:.4f} rad ({math.degrees(goal[j]):.3f} deg), {where} "
+                f"[{arm.lower[j]:.4f}, {arm.upper[j]:.4f}] rad",
+            )
+        if self.collides(goal):
+            raise ScenarioError(task.goal_key, f"the goal configuration brings two bodies closer than the collision margin ({task.collision.collision_margin:g} m)")
+        return goal
+
+    @property
+    def joint_goal(self) -> bool:
+        """The goal is a joint configuration (:attr:`goal_joints`), not an end-effector point."""
+        return self.goal_joints is not None
+
     def _goal_position(self, task: PlanningTask) -> np.ndarray:
+        if self.goal_joints is not None:  # where the goal joints put the end effector, the CoM fixed
+            return np.asarray(self.rollout.ee_and_base_in_world(self.goal_joints)[0], dtype=float)
         if task.goal.position is not None:
             return np.asarray(task.goal.position, dtype=float)
         return self.rollout.ee_start_world + np.asarray(task.goal.offset, dtype=float)

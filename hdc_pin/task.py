@@ -28,26 +28,39 @@ from .robot import RobotSpec
 
 @dataclass(frozen=True)
 class Goal:
-    """Where the end effector is to go: give exactly one of ``position`` and ``offset``.
+    """Where the arm is to go: give exactly one of ``position``, ``offset`` and ``joints``.
 
     Attributes:
-        position: Goal in the world frame (the base frame at the start) [m].
-        offset: Goal relative to the end effector at the start [m].
+        position: End-effector goal in the world frame (the base frame at the start) [m].
+        offset: End-effector goal relative to the end effector at the start [m].
+        joints: Joint-configuration goal: the planned joints at the end [rad], in the order of
+            the plan's joints (the end effector's goal is then where these joints put it).
         tolerance: Largest end-effector distance to the goal that counts as reached [m].
+        joint_tolerance: Of a joint goal: largest error of any joint at the end that counts as reached [rad].
     """
 
     position: tuple[float, float, float] | None = None
     offset: tuple[float, float, float] | None = None
     tolerance: float = 0.001
+    joints: tuple[float, ...] | None = None
+    joint_tolerance: float = 0.001
 
     def __post_init__(self) -> None:
-        if (self.position is None) == (self.offset is None):
-            raise ScenarioError("goal", "give exactly one of position or offset")
+        if sum(v is not None for v in (self.position, self.offset, self.joints)) != 1:
+            raise ScenarioError("goal", "give exactly one of position, offset or joints")
         for name in ("position", "offset"):
             value = getattr(self, name)
             if value is not None:
                 object.__setattr__(self, name, tuple(check_vector(f"goal.{name}", value, 3)))
+        if self.joints is not None:
+            object.__setattr__(self, "joints", tuple(check_vector("goal.joints", self.joints)))
         object.__setattr__(self, "tolerance", check_number("goal.tolerance", self.tolerance, positive=True))
+        object.__setattr__(self, "joint_tolerance", check_number("goal.joint_tolerance", self.joint_tolerance, positive=True))
+
+    @property
+    def kind(self) -> str:
+        """``"joints"`` for a joint-configuration goal, else ``"position"`` (an end-effector point)."""
+        return "joints" if self.joints is not None else "position"
 
 
 @dataclass(frozen=True)
@@ -64,6 +77,7 @@ class PlanningTask:
         planner: The planner's run and search ideas.
         source: The scenario file the task was read from, if any (for messages).
         start_key: The scenario key the start came from, for messages.
+        goal_key: The key a joint goal came from (``goal.joints`` or ``--target-joints``), for messages.
     """
 
     robot: RobotSpec
@@ -75,6 +89,7 @@ class PlanningTask:
     planner: PlannerOptions = field(default_factory=PlannerOptions)
     source: Path | None = None
     start_key: str = "start.joints"
+    goal_key: str = "goal.joints"
 
     def __post_init__(self) -> None:
         if self.start is not None:
@@ -83,6 +98,11 @@ class PlanningTask:
             if bad:
                 raise ScenarioError(f"{self.start_key}[{bad[0]}]", f"must be finite, got {values[bad[0]]!r}")
             object.__setattr__(self, "start", values)
+
+    def with_joint_goal(self, joints: Sequence[float], key: str = "--target-joints") -> PlanningTask:
+        """The same task with a joint-configuration goal (rad, the planned joints' order); the tolerances are kept."""
+        goal = Goal(joints=tuple(check_vector(key, list(joints))), tolerance=self.goal.tolerance, joint_tolerance=self.goal.joint_tolerance)
+        return replace(self, goal=goal, goal_key=key)
 
     def with_goal(self, position: Sequence[float], key: str = "--target") -> PlanningTask:
         """The same task with the goal at ``position`` (world frame [m]); the tolerance is kept."""

@@ -247,7 +247,9 @@ def replay_plan(plan: Plan, substeps: int = 1, collision_checks: int | None = No
         [m], ``end_effector_error_along_path_max`` [m], ``base_position_error_max`` [m],
         ``com_drift_max`` [m], ``joint_limit_margin`` [rad] and ``joint_limit_violation``
         [rad], ``goal_reached`` (error to goal <= tolerance),
-        ``collision_distance_min`` [m] with its ``collision_pair`` over the pairs of
+        ``goal_kind`` (``"position"`` or ``"joints"``; for a joint goal also ``joint_error_to_goal``,
+        the largest joint error at the end [rad], and ``joint_tolerance``, and ``goal_reached`` needs
+        both), ``collision_distance_min`` [m] with its ``collision_pair`` over the pairs of
         :class:`~hdc_pin.collision.CollisionChecker` (None without collision geometry),
         the joint rate figures of :func:`hdc_pin.verify.rate_limit_report`
         (``rate_limits_held`` among them), ``record_mismatches`` (:func:`record_mismatches`) and ``non_finite`` (the keys
@@ -299,7 +301,12 @@ def replay_plan(plan: Plan, substeps: int = 1, collision_checks: int | None = No
             "joint_limit_violation": max(0.0, -margin),
             "tolerance": plan.tolerance,
             "goal_reached": error_to_goal <= plan.tolerance,
+            "goal_kind": plan.goal_kind,
         }
+        if plan.goal_joints is not None:  # a joint goal: the end's joints against it, and the end effector's point
+            joint_error = float(np.max(np.abs(phi[-1] - plan.goal_joints)))
+            report.update(joint_error_to_goal=joint_error, joint_tolerance=plan.joint_tolerance)
+            report["goal_reached"] = report["goal_reached"] and joint_error <= plan.joint_tolerance
     report.update(clearance)
     report.update(rate_limit_report(plan, arm))
     report["record_mismatches"] = record_mismatches(plan, arm, report)
@@ -490,10 +497,10 @@ def _record_figure_mismatches(plan: Plan, report: dict, tol: float) -> list[str]
         d = float(np.linalg.norm(recorded - np.asarray(report["end_effector_final"], dtype=float)))
         if not d <= tol:
             out.append(f"result.end_effector is {d:.3g} m from the replayed end_effector_final (more than {tol:.3g} m)")
-    for key, replayed, limit in (
-        ("position_error", report["end_effector_error_to_goal"], tol),
-        ("joint_limit_violation", report["joint_limit_violation"], 1e-9),
-    ):
+    checked = [("position_error", report["end_effector_error_to_goal"], tol), ("joint_limit_violation", report["joint_limit_violation"], 1e-9)]
+    if "joint_error_to_goal" in report:
+        checked.append(("joint_error", report["joint_error_to_goal"], 1e-9))
+    for key, replayed, limit in checked:
         if key in result:
             value = result[key]
             d = abs(value - replayed) if isinstance(value, (int, float)) and not isinstance(value, bool) else math.nan

@@ -24,6 +24,7 @@ def add_parsers(sub) -> None:
     p.add_argument("--substeps", type=int, default=1, help="Magnus steps per sample interval (default 1)")
     p.add_argument("--max-attitude-deviation", type=float, help="exit 1 if the attitude deviation exceeds this [rad]")
     p.add_argument("--max-position-error", type=float, help="exit 1 if the end effector misses the goal by more [m]")
+    p.add_argument("--max-joint-error", type=float, help="of a joint goal: exit 1 if any joint ends farther from it [rad]")
     p.add_argument(
         "--min-clearance",
         type=float,
@@ -80,11 +81,14 @@ def run_verify(args: argparse.Namespace) -> int:
     check_count("--substeps", args.substeps, 1, MAX_SUBSTEPS)
     check_threshold("--max-attitude-deviation", args.max_attitude_deviation)
     check_threshold("--max-position-error", args.max_position_error)
+    check_threshold("--max-joint-error", args.max_joint_error)
     if args.min_clearance is not None and not (math.isfinite(args.min_clearance) and args.min_clearance <= COLLISION_RESOLUTION):
         raise ScenarioError("--min-clearance", f"must be finite and <= {COLLISION_RESOLUTION} m, got {args.min_clearance}")
     if args.interpolation is None and (args.rate is not None or args.point_spacing is not None):
         raise ScenarioError("--rate" if args.rate is not None else "--point-spacing", "needs --interpolation linear, cubic or quintic")
     plan = load_plan(args.plan)
+    if args.max_joint_error is not None and plan.goal_joints is None:
+        raise ScenarioError("--max-joint-error", f"the plan's goal is an end-effector point, not joints ({args.plan})")
     controller = None
     if args.interpolation is not None:
         from ..timing.interpolation import DEFAULT_RATE, check_plan_under_controller
@@ -109,6 +113,7 @@ def run_verify(args: argparse.Namespace) -> int:
         or exceeds(report["attitude_deviation_max"], args.max_attitude_deviation)
         or (controller is not None and exceeds(report["controller_attitude_deviation_max"], args.max_attitude_deviation))
         or exceeds(report["end_effector_error_to_goal"], args.max_position_error)
+        or exceeds(report.get("joint_error_to_goal"), args.max_joint_error)
         or (args.min_clearance is not None and closest is not None and not closest >= args.min_clearance)
         or (not report["rate_limits_held"] and (report["rate_limits_claimed"] or args.check_rate_limits))
     )

@@ -7,7 +7,8 @@ import json
 import sys
 from pathlib import Path
 
-from .args import add_compact_flag, check_count, figure, parse_target
+from ..exceptions import ScenarioError
+from .args import add_compact_flag, check_count, figure, parse_numbers, parse_target
 
 
 def add_parsers(sub) -> None:
@@ -16,6 +17,11 @@ def add_parsers(sub) -> None:
     p.add_argument("scenario", type=Path)
     p.add_argument("--out", required=True, type=Path, help="plan file to write (JSON)")
     p.add_argument("--target", help="X,Y,Z: replaces the scenario's goal [m]")
+    p.add_argument(
+        "--target-joints",
+        help="Q1,Q2,...: a joint-configuration goal instead (rad, in the order of the plan's joints; --target-joints=-0.5,... "
+        "when the first is negative)",
+    )
     p.add_argument("--seed", type=int, help="planner seed (default: the scenario's)")
     p.add_argument("--max-evaluations", type=int, help="evaluation budget (default: the scenario's)")
     p.add_argument(
@@ -57,8 +63,11 @@ def run_plan(args: argparse.Namespace) -> int:
 
     check_count("--seed", args.seed, 0)
     check_count("--max-evaluations", args.max_evaluations, 1)
+    if args.target and args.target_joints:
+        raise ScenarioError("--target-joints", "give --target (an end-effector point) or --target-joints, not both")
     target = parse_target(args.target) if args.target else None
-    problem = Problem.from_scenario(args.scenario, target=target)
+    joints = parse_numbers("--target-joints", args.target_joints, "Q1,Q2,... in radians") if args.target_joints else None
+    problem = Problem.from_scenario(args.scenario, target=target, target_joints=joints)
     options = problem.task.planner
     if args.mode is not None:
         options = options.replace(mode=args.mode)
@@ -89,6 +98,8 @@ def run_plan(args: argparse.Namespace) -> int:
             f"{figure(doc['result']['attitude_deviation_max'])} rad, {result.evaluations} evaluations, "
             f"{result.wall_time:.2f} s (stop: {result.stop})"
         )
+        if "joint_error" in doc["result"]:
+            print(f"joint goal: largest joint error {doc['result']['joint_error']:.3g} rad (tolerance {problem.task.goal.joint_tolerance:g} rad)")
         if result.mode == "continuous":
             samples = 0 if result.continuous is None else len(result.continuous.time)
             print(f"continuous plan: {samples} samples, joint arc {result.arc:.2f} rad", end="")

@@ -162,10 +162,10 @@ class HermiteOptimizer:
         scale = float(np.median([np.linalg.norm(self.chain.coupling(rng.uniform(lo, hi))) for _ in range(16)]))
         X = ca.SX.sym("X", n, N)  # phi_1 .. phi_N
         V = ca.SX.sym("V", n, N + 1)  # v_0 .. v_N
-        P = ca.SX.sym("P", n + 3)  # start, target r*
+        P = ca.SX.sym("P", 2 * n + 4)  # start, target r*, a joint goal, its penalty weight
         knots = ca.horzcat(P[:n], X)
         h = 1.0 / N
-        g, energy, chords = [], 0, []
+        g, energy, chords, middles = [], 0, [], []
         for k in range(N + 1):
             g.append(ca.mtimes(f_H(knots[:, k]), V[:, k]) / scale)
         for k in range(N):
@@ -173,13 +173,15 @@ class HermiteOptimizer:
             pm = 0.5 * (p0 + p1) + h * (v0 - v1) / 8
             vm = 1.5 * (p1 - p0) / h - 0.25 * (v0 + v1)
             g.append(ca.mtimes(f_H(pm), vm) / scale)
+            middles.append(pm)
             for s_k, w_k in GAUSS_3:  # |v|^2 of the cubic is a quartic: the 3-point rule is exact
                 v = _hermite_rate(p0, p1, v0, v1, h, s_k)
                 energy += h * w_k * ca.sumsqr(v)
             chords.append(p1 - p0)
-        g.append(self.chain.f_r(knots[:, N]) - P[n:])
+        g.append(self.chain.f_r(knots[:, N]) - P[n : n + 3])
+        energy += P[2 * n + 3] * ca.sumsqr(knots[:, N] - P[n + 3 : 2 * n + 3])  # 0 but in a joint goal's first solve
         self._equalities = sum(int(e.numel()) for e in g)
-        g += chords
+        g += chords + middles  # the middles' rows bound the cubic within the limits (a joint goal's solves hold them)
         self._clearances, self._clearance = 0, clearance
         if clearance is not None:  # at the knots
             for k in range(1, N + 1):
@@ -206,11 +208,21 @@ class HermiteOptimizer:
         return self._clearance is not None
 
     def solve(
-        self, start: np.ndarray, goal: np.ndarray, guess: np.ndarray | HermitePath | None = None, active_pairs: Collection[int] | None = None
+        self,
+        start: np.ndarray,
+        goal: np.ndarray,
+        guess: np.ndarray | HermitePath | None = None,
+        active_pairs: Collection[int] | None = None,
+        goal_joints: np.ndarray | None = None,
+        penalty: float = 0.0,
     ) -> HermitePath:
-        """Optimise from ``start`` (n,) to the world point ``goal`` (3,).
+        """Optimise from ``start`` (n,) to the world point ``goal`` (3,), or to the joints ``goal_joints``.
 
         Args:
+            goal_joints: (n,) a joint goal [rad]: the last knot is fixed there (its bounds) and the
+                end-effector rows are free (``goal`` is then where these joints put the end effector).
+            penalty: With ``goal_joints``: the last knot is free instead, and ``penalty |phi_N -
+                goal_joints|^2`` is added to the energy (a first solve that starts feasible).
             guess: A joint path (K, n) to start from, a previous solution (its knots and rates
                 as they are), or None (a straight line to an IK solution).
             active_pairs: The collision pairs (indices in the checker's ``collisionPairs``) whose
@@ -225,7 +237,10 @@ class HermiteOptimizer:
             path[0] = start
         else:
             if guess is None:
-                end, _ = solve_ik_starts(self.chain, target, start, self.lower, self.upper)
+                if goal_joints is None:
+                    end = solve_ik_starts(self.chain, target, start, self.lower, self.upper)[0]
+                else:  # penalised: at rest (feasible, the penalty pulls); else the straight line to the goal
+                    end = start if penalty else np.asarray(goal_joints, dtype=float)
                 path = start + np.linspace(0.0, 1.0, N + 1)[:, None] * (end - start)
             else:
                 path = resample_path(np.asarray(guess.dense(1) if isinstance(guess, HermitePath) else guess, dtype=float), N + 1)
@@ -241,9 +256,17 @@ class HermiteOptimizer:
         relaxed = np.zeros(0) if self._clearance is None else np.minimum(0.0, np.asarray(self._clearance(start)).ravel())
         if self._clearance is not None and active_pairs is not None:
             relaxed = np.where(np.isin(self._clearance.pairs, list(active_pairs)), relaxed, -np.inf)
-        lbg = np.concatenate([np.zeros(self._equalities), np.full(n * N, -self.max_chord), np.tile(relaxed, N)])
-        ubg = np.concatenate([np.zeros(self._equalities), np.full(n * N, self.max_chord), np.full(self._clearances, np.inf)])
-        sol = self.solver(x0=x0, p=np.concatenate([start, target]), lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        # the middles free (-inf, inf) but for a joint goal, whose loops swing to the limits between knots
+        low, high = (self.lower, self.upper) if goal_joints is not None else (np.full(n, -np.inf), np.full(n, np.inf))
+        lbg = np.concatenate([np.zeros(self._equalities), np.full(n * N, -self.max_chord), np.tile(low, N), np.tile(relaxed, N)])
+        ubg = np.concatenate([np.zeros(self._equalities), np.full(n * N, self.max_chord), np.tile(high, N), np.full(self._clearances, np.inf)])
+        if goal_joints is not None:  # the end-effector rows (the last equalities) free; the last knot fixed at the goal
+            lbg[self._equalities - 3 : self._equalities], ubg[self._equalities - 3 : self._equalities] = -np.inf, np.inf
+            if not penalty:
+                last = slice(n * (N - 1), n * N)
+                lbx[last] = ubx[last] = x0[last] = np.asarray(goal_joints, dtype=float)
+        goal_q = np.zeros(n) if goal_joints is None else np.asarray(goal_joints, dtype=float)
+        sol = self.solver(x0=x0, p=np.concatenate([start, target, goal_q, [penalty]]), lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
         stats = self.solver.stats()
         x = np.asarray(sol["x"]).ravel()
         joints = np.vstack([start, x[: n * N].reshape(N, n)])
@@ -251,7 +274,9 @@ class HermiteOptimizer:
         error = float(np.linalg.norm(c0 + self.chain.r_value(joints[-1]) - goal))
         dense = hermite_dense(joints, rates, 8)
         arc = float(np.linalg.norm(np.diff(dense, axis=0), axis=1).sum())
-        success = stats["return_status"] == "Solve_Succeeded" and error <= GOAL_TOL
+        # a joint goal: the joints' error decides (the end effector's goal is theirs)
+        missed = error if goal_joints is None else float(np.max(np.abs(joints[-1] - goal_joints)))
+        success = stats["return_status"] == "Solve_Succeeded" and missed <= GOAL_TOL
         g = np.asarray(sol["g"]).ravel()
         violation = float(max(0.0, np.max(lbg - g, initial=0.0), np.max(g - ubg, initial=0.0)))
         return HermitePath(

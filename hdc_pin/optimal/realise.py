@@ -237,8 +237,12 @@ class Realiser:
         max_iterations: int = 30,
         spacing: float | None = None,
         max_step: float | None = None,
+        goal_joints: np.ndarray | None = None,
+        max_chord: float | None = None,
     ) -> Realisation:
-        """Close ``path`` (the optimiser's knots and times) on the world goal ``goal`` (3,) [m].
+        """Close ``path`` (the optimiser's knots and times) on the world goal ``goal`` (3,) [m], or on
+        the joint goal ``goal_joints`` (n,) [rad]: then the last knot is fixed there and the residuals
+        are the gaps alone (the last one ends the flow on the goal joints).
 
         Args:
             path: The optimiser's result (its ``joints`` and ``times``).
@@ -253,11 +257,24 @@ class Realiser:
                 leave are the Gauss-Newton's, not the integrator's (the RK4 error falls as the step
                 to the fourth: on a 6 rad UR5 path at 16 intervals, 8 steps per interval left gaps
                 of 5e-5 rad, 16 steps 3.5e-6, 32 steps 2.1e-7). None: ``m = 1``.
+            max_chord: A Hermite path whose knots are farther apart (any joint, [rad]) is closed on
+                its cubic's samples instead, each interval split in as many equal ones as it takes:
+                one constant ambient rate cannot follow a cubic that bends over a long interval
+                (a joint goal's looping path: 0.84 rad per interval on the UR5). None: the knots.
         """
         field, arm = self.field, self.arm
         goal = np.asarray(goal, dtype=float)
         knots, times = path.joints.copy(), path.times
+        if max_chord is not None and isinstance(path, HermitePath):
+            split = math.ceil(float(np.abs(np.diff(knots, axis=0)).max()) / max_chord)
+            if split > 1:
+                knots = path.dense(split)
+                times = np.linspace(0.0, 1.0, len(knots))
+        reference = knots.copy()
         N, n = len(knots) - 1, arm.n
+        fixed_end = goal_joints is not None
+        if fixed_end:
+            knots[-1] = np.asarray(goal_joints, dtype=float)
         dts = np.diff(times)
         rates = np.diff(knots, axis=0) / dts[:, None]
         c0 = ee_and_com_in_base(arm, field.data, arm.configuration(knots[0]))[1]  # start CoM (world = start base)
@@ -268,7 +285,8 @@ class Realiser:
             ends = phis[:-1]
             for _ in range(parts):
                 ends = self.fine.ends(ends, vs, dts / parts)
-            return np.concatenate([(ends - phis[1:]).ravel(), field.end_effector(phis[-1], c0) - goal])
+            end = np.zeros(0) if fixed_end else field.end_effector(phis[-1], c0) - goal
+            return np.concatenate([(ends - phis[1:]).ravel(), end])
 
         def newton(knots: np.ndarray, rates: np.ndarray, parts: int, most: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
             res, iterations = residual(knots, rates, parts), 0
@@ -283,6 +301,8 @@ class Realiser:
                     A[rows, k * n : (k + 1) * n] -= np.eye(n)
                     A[rows, N * n + k * n : N * n + (k + 1) * n] = A_v[k] / dts[k]
                 A[N * n :, (N - 1) * n : N * n] = self.chain.jacobian(knots[-1])
+                if fixed_end:  # no end-effector rows, no last-knot columns
+                    A = np.delete(A[: N * n], np.s_[(N - 1) * n : N * n], axis=1)
                 AAt = A @ A.T
                 scale = float(np.trace(AAt)) / len(AAt)
                 accepted = False
@@ -293,6 +313,8 @@ class Realiser:
                         delta = A.T @ np.linalg.solve(AAt + mu * scale * np.eye(len(AAt)), -res)
                     except np.linalg.LinAlgError:
                         delta = np.linalg.lstsq(A, -res, rcond=None)[0]
+                    if fixed_end:
+                        delta = np.insert(delta, (N - 1) * n, np.zeros(n))
                     trial_knots = knots.copy()
                     trial_knots[1:] += step * delta[: N * n].reshape(N, n)
                     trial_rates = rates + step * delta[N * n :].reshape(N, n) / dts[:, None]
@@ -304,7 +326,7 @@ class Realiser:
                     break
             return knots, rates, res, iterations
 
-        before = float(np.linalg.norm(residual(knots, rates, 1)[-3:]))
+        before = float(np.linalg.norm(field.end_effector(knots[-1], c0) - goal))
         knots, rates, res, iterations = newton(knots, rates, 1, max_iterations)
         if parts > 1 and np.abs(res).max() <= CHAINED_FROM:  # closed at one part: finish on the chained flow
             knots, rates, res, more = newton(knots, rates, parts, CHAINED_ITERATIONS)
@@ -322,7 +344,7 @@ class Realiser:
             ee_error=float(np.linalg.norm(field.end_effector(pieces[-1].joints[-1], c0) - goal)),
             iterations=iterations,
             max_gap=float(np.abs(gaps).max()),
-            knot_deviation=float(np.abs(knots - path.joints).max()),
+            knot_deviation=float(np.abs(knots - reference).max()),
             reactionless_residual=reactionless,
         )
 

@@ -93,12 +93,27 @@ def arm_plan_document(
     return doc, trajectory
 
 
-def measured_result(trajectory: Trajectory, goal: np.ndarray, tolerance: float, report: dict) -> dict:
+def measured_result(
+    trajectory: Trajectory,
+    goal: np.ndarray,
+    tolerance: float,
+    report: dict,
+    goal_joints: np.ndarray | None = None,
+    joint_tolerance: float | None = None,
+) -> dict:
     """The measured entries of a plan's ``result`` block: status, end-effector error [m],
-    joint-limit violation and margin [rad] of the samples, the replay's attitude deviation [rad]."""
+    joint-limit violation and margin [rad] of the samples, the replay's attitude deviation [rad];
+    for a joint goal (``goal_joints``, ``joint_tolerance``) also ``joint_error``, the largest
+    joint error at the end [rad], which the status then needs within ``joint_tolerance`` too."""
     error = float(np.linalg.norm(trajectory.end_effector[-1] - goal))
+    reached = error <= tolerance and trajectory.violation == 0.0
+    joints = {}
+    if goal_joints is not None:
+        joints["joint_error"] = float(np.max(np.abs(trajectory.joints[-1] - goal_joints)))
+        reached = reached and joints["joint_error"] <= joint_tolerance
     return {
-        "status": "reached" if error <= tolerance and trajectory.violation == 0.0 else "not_reached",
+        "status": "reached" if reached else "not_reached",
+        **joints,
         "position_error": error,
         "joint_limit_violation": trajectory.violation,
         "joint_limit_margin": trajectory.margin,
@@ -125,5 +140,5 @@ def fill_result(
     """
     plan = parse_plan(doc, out)
     report = replay_plan(plan).report
-    doc["result"] = {**(kept or {}), **measured_result(trajectory, plan.goal, plan.tolerance, report), **(entries or {})}
+    doc["result"] = {**(kept or {}), **measured_result(trajectory, plan.goal, plan.tolerance, report, plan.goal_joints, plan.joint_tolerance), **(entries or {})}
     return report

@@ -56,6 +56,8 @@ class Plan:
             (only a plan timed under limits has them).
         kind: ``"primitives"`` (segments ``(P, T)``) or ``"continuous"`` (no segments: the
             samples are the path, every joint moving at once; ``planner.kind``).
+        goal_joints: (n,) of a joint-configuration goal (``goal.kind = "joints"``) [rad], else None.
+        joint_tolerance: Of a joint goal: largest joint error that counts as reached [rad], else None.
     """
 
     path: Path
@@ -80,6 +82,13 @@ class Plan:
     segment_index: np.ndarray
     joint_accelerations: np.ndarray | None = None
     kind: str = "primitives"
+    goal_joints: np.ndarray | None = None
+    joint_tolerance: float | None = None
+
+    @property
+    def goal_kind(self) -> str:
+        """``"joints"`` (a joint-configuration goal) or ``"position"`` (an end-effector point)."""
+        return "joints" if self.goal_joints is not None else "position"
 
     @property
     def result(self) -> dict:
@@ -361,6 +370,7 @@ def parse_plan(doc: Any, path: str | Path) -> Plan:
     tolerance = _get(doc, "goal.tolerance", (int, float), path)
     if not (math.isfinite(tolerance) and tolerance > 0):
         raise PlanFileError(path, f"goal.tolerance must be a finite number > 0, got {tolerance!r}")
+    goal_joints, joint_tolerance = _joint_goal(doc, n, path)
     return Plan(
         path=path,
         data=doc,
@@ -386,4 +396,29 @@ def parse_plan(doc: Any, path: str | Path) -> Plan:
         if "joint_accelerations" in doc["trajectory"]
         else None,
         kind=kind,
+        goal_joints=goal_joints,
+        joint_tolerance=joint_tolerance,
     )
+
+
+#: ``goal.kind``: an end-effector point (absent in files written before joint goals) or a joint configuration.
+GOAL_KINDS = ("position", "joints")
+
+
+def add_joint_goal(doc: dict, goal_joints: np.ndarray | None, joint_tolerance: float | None) -> None:
+    """Record a joint goal in a plan document's ``goal`` block (nothing for an end-effector goal)."""
+    if goal_joints is not None:
+        doc["goal"].update(kind="joints", joints=np.asarray(goal_joints, dtype=float).tolist(), joint_tolerance=float(joint_tolerance))
+
+
+def _joint_goal(doc: dict, n: int, path: Path) -> tuple[np.ndarray | None, float | None]:
+    """``goal.joints`` (n,) [rad] and ``goal.joint_tolerance`` [rad] of a joint goal, or (None, None)."""
+    kind = doc["goal"].get("kind", "position")
+    if kind not in GOAL_KINDS:
+        raise PlanFileError(path, f"goal.kind must be one of {', '.join(map(repr, GOAL_KINDS))}, got {kind!r}")
+    if kind == "position":
+        return None, None
+    tolerance = _get(doc, "goal.joint_tolerance", (int, float), path)
+    if isinstance(tolerance, bool) or not (math.isfinite(tolerance) and tolerance > 0):
+        raise PlanFileError(path, f"goal.joint_tolerance must be a finite number > 0, got {tolerance!r}")
+    return _array(doc, "goal.joints", (n,), path), float(tolerance)

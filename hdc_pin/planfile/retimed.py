@@ -13,7 +13,7 @@ from ..timing.limits import DEFAULT_MAX_ACCELERATION, acceleration_limits, requi
 from ..timing.retime import samples_bound
 from ..verify import strict_plan
 from .document import arm_plan_document, fill_result
-from .format import Plan, load_plan, write_plan_document
+from .format import Plan, add_joint_goal, load_plan, write_plan_document
 from .read import (
     declared_acceleration_limits,
     plan_file_inputs,
@@ -107,6 +107,7 @@ def retime_plan(
         rollout_record=options.to_dict(),
         rate_limits=(v_lim, a_lim),
     )
+    add_joint_goal(doc, plan.goal_joints, plan.joint_tolerance)
     doc["timing"]["source"] = str(plan.path)
     doc["timing"]["acceleration_limits_source"] = source
     declared = declared_acceleration_limits(plan)

@@ -24,7 +24,7 @@ from ..problem import Problem
 from ..rollout import Trajectory, resolve_backend
 from ..rollout.base import trajectory_from_samples
 from .document import arm_plan_document, fill_result
-from .format import write_plan_document
+from .format import add_joint_goal, write_plan_document
 
 if TYPE_CHECKING:
     from ..optimal.realise import JointPath
@@ -75,6 +75,7 @@ def plan_document(
         rate_limits=problem.rate_limits if continuous is None else None,
         trajectory=trajectory,
     )
+    add_joint_goal(doc, problem.goal_joints, problem.task.goal.joint_tolerance)  # its position: where these joints put the end effector
     declared = getattr(problem, "declared_acceleration_limits", None)
     if declared is not None:  # the scenario's limits travel with the plan, for a later retime
         doc["robot"]["max_acceleration"] = [float(v) for v in declared]

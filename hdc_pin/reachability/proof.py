@@ -46,11 +46,11 @@ Only revolute joints have these bounds (a prismatic joint's chain length
 depends on its travel); an arm with a planned prismatic joint gets no proof.
 A joint whose range exceeds a turn is searched over one turn from its lower
 limit (``p`` is ``2 pi`` periodic in it). The cost grows as ``(range /
-h)^(n - 3)`` near the boundary: it proves the paper arm's goals in at most
-24219 boxes (0.7 s), but on the UR5 goals 0.1-0.4 m outside the workspace
-were still unproven after 200000 boxes (5-7 s each), so it is given a
-budget (:data:`PROOF_BOXES`, about 1.5 s of a 6-joint arm) after which it
-stops unproven. Interval arithmetic on the chain would be the next step for
+h)^(n - 3)`` near the boundary and as ``1 / distance`` to it: the paper
+arm's map goals took at most 24219 boxes (0.7 s, 4.9 mm out of reach), a
+goal 1.2 mm out 63727 (2.3 s); on the UR5, goals 0.1-0.4 m outside the
+workspace were still unproven after 200000 boxes (5-7 s each). The budget
+(:data:`PROOF_BOXES`) is therefore 200000, after which it stops unproven. Interval arithmetic on the chain would be the next step for
 6- and 7-joint arms.
 """
 
@@ -64,7 +64,7 @@ from ..problem import Problem
 from ..search.ik import ik_bounds
 
 #: Box evaluations after which the proof stops unproven (each is one forward kinematics with its Jacobian).
-PROOF_BOXES = 50_000
+PROOF_BOXES = 200_000
 #: Allowance for the floating-point error of the kinematics in the bound [m] (it is ~1e-15 m per metre of arm).
 ROUNDING_SLACK = 1e-9
 #: Pinocchio's revolute joint models (short names), the joints the bounds hold for.

@@ -18,6 +18,11 @@ moves every joint at once along the reaction null space:
    measures it as verify does and keeps the path only below
    :data:`ATTITUDE_TOL` (``hdc-pin verify`` measures it again, 1e-14 to
    1e-12 rad on the scenarios).
+A joint-configuration goal (``[goal] joints``) fixes the optimiser's last
+knot there instead of the end-effector rows, and the closing ends the last
+piece's flow on it; the plan then counts as reached when its last sample is
+within ``planner.target_fraction * goal.joint_tolerance`` of every goal joint.
+
 3. **Check** the samples: goal within the tolerance, joint-limit margin
    (``planner.limit_margin``), and no pair closer than the collision margin on
    the real geometry (every sample).
@@ -46,6 +51,14 @@ from .optimal import colliding_pairs, realiser_for, timed_solve
 ATTITUDE_TOL = 1e-7
 #: Largest joint motion of one RK4 step of the closing's flow [rad] (``Realiser(max_step=...)``).
 RK4_STEP = 0.005
+#: A joint goal's optimised path is closed on cubic samples at most this far apart [rad]
+#: (``Realiser(max_chord=...)``): its loops bend too much within one optimiser interval.
+JOINT_GOAL_CHORD = 0.2
+
+
+def joint_error(joints: np.ndarray, goal_joints: np.ndarray) -> float:
+    """Largest error of any joint against a joint goal [rad]."""
+    return float(np.max(np.abs(np.asarray(joints, dtype=float) - goal_joints)))
 
 
 @dataclass
@@ -65,6 +78,7 @@ class ContinuousOutcome:
             [kg m^2/s] and ``iterations`` of the last closing.
         error: End-effector distance to the goal at the end of ``path`` (or of the start) [m].
         margin: Smallest distance to a joint limit along ``path`` (or at the start) [rad].
+        joint_error: Of a joint goal: largest joint error at the end of ``path`` (or of the start) [rad].
     """
 
     path: object | None = None
@@ -77,6 +91,7 @@ class ContinuousOutcome:
     closure: dict = field(default_factory=dict)
     error: float = float("inf")
     margin: float = float("nan")
+    joint_error: float | None = None
 
 
 def plan_continuous(ctx: SearchContext, deadline: float | None = None) -> ContinuousOutcome:
@@ -84,28 +99,37 @@ def plan_continuous(ctx: SearchContext, deadline: float | None = None) -> Contin
     from ..optimal.realise import attitude_deviation, joint_path_of  # CasADi: imported when the stage runs
 
     problem, options = ctx.problem, ctx.options
-    arm = problem.arm
+    arm, goal_joints = problem.arm, problem.goal_joints
     ee_start = problem.rollout.ee_and_base_in_world(problem.start)[0]
     outcome = ContinuousOutcome(error=float(np.linalg.norm(ee_start - problem.goal)), margin=float(np.min(arm.limit_margin(problem.start[None]))))
-    if outcome.error <= problem.tolerance:
+    if goal_joints is not None:
+        outcome.joint_error = joint_error(problem.start, goal_joints)
+    if (outcome.error <= problem.tolerance) if goal_joints is None else (outcome.joint_error <= problem.task.goal.joint_tolerance):
         outcome.reached = True
         return outcome
     stages = outcome.stages
     intervals = options.optimal_intervals
     why: list[str] = []  # one reason per attempt that missed
+    converged = None  # the last converged optimiser path
     for _ in range(options.optimal_refinements + 1):
         if deadline is not None and time.perf_counter() > deadline:
             why.append("the time limit was reached in the continuous stage")
             break
         outcome.intervals = intervals
-        _, path, _, still_close = timed_solve(problem, options, intervals, stages)
+        # a joint goal's path is long (bracket motion): a finer solve starts from the coarser converged one
+        _, path, _, still_close = timed_solve(problem, options, intervals, stages, guess=converged if goal_joints is not None else None)
         t1 = time.perf_counter()
+        if path.success:
+            converged = path
         if not path.success:
             why.append(f"the trajectory optimiser did not converge at {intervals} intervals ({path.failure()})")
             intervals *= 2
             continue
         outcome.continuous_arc = path.arc
-        closed = realiser_for(problem)(path, problem.goal, spacing=problem.task.rollout.sample_spacing, max_step=RK4_STEP)
+        closed = realiser_for(problem)(
+            path, problem.goal, spacing=problem.task.rollout.sample_spacing, max_step=RK4_STEP, goal_joints=goal_joints,
+            max_chord=None if goal_joints is None else JOINT_GOAL_CHORD,
+        )
         stages["realisation"] = stages.get("realisation", 0.0) + (time.perf_counter() - t1)
         outcome.closure = {
             "max_gap": closed.max_gap,
@@ -119,10 +143,18 @@ def plan_continuous(ctx: SearchContext, deadline: float | None = None) -> Contin
         outcome.path, outcome.arc = joint_path_of(pieces), closed.arc
         joints = outcome.path.joints
         outcome.error, outcome.margin = closed.ee_error, float(np.min(arm.limit_margin(joints)))
-        if not attitude <= ATTITUDE_TOL or closed.ee_error > ctx.target:
+        missed = closed.ee_error > ctx.target
+        if goal_joints is not None:
+            outcome.joint_error = joint_error(joints[-1], goal_joints)
+            outcome.closure["joint_error"] = outcome.joint_error
+            missed = outcome.joint_error > options.target_fraction * problem.task.goal.joint_tolerance  # as ctx.target
+        if not attitude <= ATTITUDE_TOL or missed:
+            ends = f"end effector {closed.ee_error:.3g} m from the goal"
+            if goal_joints is not None:
+                ends = f"joints {outcome.joint_error:.3g} rad from the goal"
             why.append(
                 f"the optimised path of {intervals} intervals could not be closed into a reactionless one "
-                f"(gap {closed.max_gap:.3g} rad, attitude {attitude:.3g} rad, end effector {closed.ee_error:.3g} m from the goal)"
+                f"(gap {closed.max_gap:.3g} rad, attitude {attitude:.3g} rad, {ends})"
             )
             intervals *= 2
             continue

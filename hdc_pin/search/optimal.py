@@ -60,6 +60,9 @@ CLEARANCE_SAFETY = 0.01
 ARC_ITERATIONS = 3
 #: Re-solves with more collision pairs held, and the checked samples per optimiser interval.
 CLEARANCE_ROUNDS, CLEARANCE_SAMPLES = 3, 8
+#: Weight of ``|phi_N - goal_joints|^2`` [1/rad^2, energy units] in a joint goal's first solve, which
+#: starts at rest (feasible) with the last knot free; the second fixes it there from the first's path.
+JOINT_PENALTY = 1e4
 #: RK4 steps per interval of the realiser's residual flow and of its Jacobian's. Building the
 #: flows dominates (Panda: 8.1 s for (32, 8), 2.8 s for (8, 2)); longer intervals chain the flow
 #: (:mod:`.continuous`, ``RK4_STEP``) instead of building a finer one.
@@ -175,8 +178,11 @@ def solve_clear(
     the pairs held and the pairs still too close along it."""
     phi0 = problem.start if start is None else np.asarray(start, dtype=float)
     goal = problem.goal if start is None else problem.goal + optimizer.com(phi0) - optimizer.com(problem.start)
-    held = set(held)
-    path = optimizer.solve(phi0, goal, guess=guess, active_pairs=held)
+    held, joints = set(held), problem.goal_joints  # a joint goal is the same from any start
+    if joints is not None and guess is None:  # from rest (feasible), pulled to the goal by a penalty first
+        first = optimizer.solve(phi0, goal, active_pairs=held, goal_joints=joints, penalty=JOINT_PENALTY)
+        guess = first if first.status == "Solve_Succeeded" else None
+    path = optimizer.solve(phi0, goal, guess=guess, active_pairs=held, goal_joints=joints)
     if not optimizer.has_clearance:
         return path, held, set()
     for _ in range(CLEARANCE_ROUNDS):
@@ -186,16 +192,18 @@ def solve_clear(
         if not close or close <= held:
             return path, held, close
         held |= close
-        path = optimizer.solve(phi0, goal, guess=path, active_pairs=held)
+        path = optimizer.solve(phi0, goal, guess=path, active_pairs=held, goal_joints=joints)
     return path, held, colliding_pairs(problem, path.dense(CLEARANCE_SAMPLES)) if path.success else set()
 
 
-def timed_solve(problem: Problem, options: PlannerOptions, intervals: int, stages: dict) -> tuple[object, object, set[int], set[int]]:
-    """:func:`solve_clear` from the start at ``intervals``, its wall time added to ``stages["optimiser"]``:
-    the optimiser, the path, the pairs held and those still too close."""
+def timed_solve(
+    problem: Problem, options: PlannerOptions, intervals: int, stages: dict, guess=None
+) -> tuple[object, object, set[int], set[int]]:
+    """:func:`solve_clear` from the start at ``intervals`` (from ``guess``, a path, if given), its wall
+    time added to ``stages["optimiser"]``: the optimiser, the path, the pairs held and those still too close."""
     t0 = time.perf_counter()
     optimizer = optimizer_for(problem, options, intervals)
-    path, held, still_close = solve_clear(problem, optimizer)
+    path, held, still_close = solve_clear(problem, optimizer, guess=guess)
     stages["optimiser"] = stages.get("optimiser", 0.0) + (time.perf_counter() - t0)
     return optimizer, path, held, still_close
 

@@ -39,7 +39,10 @@ the brackets span every joint direction, so any configuration within the
 limits can be steered to) and descends on ``|phi - phi*|`` with the same
 moves (joint displacements ``a f_c`` and ``e^2 [f_i, f_j]``) until it is
 within :data:`WAYPOINT_REACHED` or stalls, then on the end-effector error
-again; up to ``long_waypoints`` waypoints, nearest first. It stops at the
+again; up to ``long_waypoints`` waypoints, nearest first. A joint goal
+(``joint_goal``) is itself the one waypoint: the steering descends on it
+until the largest joint error is within ``target_fraction *
+goal.joint_tolerance``, and stops where that stalls. It stops at the
 target, when the budget or the time is spent, or when the waypoints are
 used up; :class:`SteerResult` then says what blocked the last iterations.
 """
@@ -154,9 +157,13 @@ class Steering:
     ctx: SearchContext
     deadline: float | None = None
     waypoint: np.ndarray | None = None
+    joint_goal: bool = False
 
     def __post_init__(self) -> None:
         p = self.ctx.problem
+        if self.joint_goal:  # a joint goal: its joints are the one waypoint, the goal itself
+            self.waypoint = np.asarray(p.goal_joints, dtype=float)
+            self.joint_target = self.ctx.options.target_fraction * p.task.goal.joint_tolerance
         # The task's own rollout, not the search's fast one: a path of hundreds of segments
         # is sensitive to its start, and the steering builds it one checked piece at a time.
         self.problem, self.rollout, self.arm = p, p.rollout, p.arm
@@ -294,6 +301,8 @@ class Steering:
             residual = self.residual(end)
             if self.waypoint is None and float(np.linalg.norm(residual)) <= self.ctx.target:
                 break
+            if self.joint_goal and float(np.abs(residual).max()) <= self.joint_target:
+                break
             states = self.states_along(_segments(codes, x), base)
             J = np.empty((residual.size, k))
             try:
@@ -343,10 +352,13 @@ class Steering:
             end = self.roll([], states[-1])
             trust = 1.0
             while True:
-                error = float(np.linalg.norm(end.ee_world - self.problem.goal))
+                if self.joint_goal:  # the largest joint error decides [rad]
+                    error, target = float(np.abs(end.joints - self.waypoint).max()), self.joint_target
+                else:
+                    error, target = float(np.linalg.norm(end.ee_world - self.problem.goal)), ctx.target
                 if error < best[0]:
                     best = (error, tuple(sequence))
-                if error <= ctx.target:
+                if error <= target:
                     stop = "target_reached"
                     break
                 if self.deadline is not None and time.perf_counter() >= self.deadline:
@@ -355,7 +367,7 @@ class Steering:
                 if self.problem.dense_samples_bound([s.duration for s in sequence]) > LENGTH_SHARE * MAX_TRAJECTORY_SAMPLES:
                     stop = "max_length"  # a longer plan could not be sampled into a plan file
                     break
-                if self.waypoint is not None and float(np.linalg.norm(end.joints - self.waypoint)) <= WAYPOINT_REACHED:
+                if not self.joint_goal and self.waypoint is not None and float(np.linalg.norm(end.joints - self.waypoint)) <= WAYPOINT_REACHED:
                     self.waypoint, trust, log = None, 1.0, []  # at the waypoint: descend on the end-effector error again
                 iterations += 1
                 tally: Counter = Counter()
@@ -376,6 +388,8 @@ class Steering:
                 # end effector is at the goal (the next one if the last did not help); towards a
                 # waypoint: back to the end-effector error.
                 log = []
+                if self.joint_goal:  # no other way to a joint goal than descending on it
+                    break
                 if self.waypoint is not None:
                     self.waypoint, trust = None, 1.0
                     continue
