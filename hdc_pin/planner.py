@@ -135,7 +135,7 @@ class PlanResult:
             "wall_time": self.wall_time,
             "seed": self.seed,
             "stop": self.stop,
-            "planner_error": self.error,
+            "planner_error": self.error if math.isfinite(self.error) else None,  # inf: the plan meets a singular primitive
             "counts": self.counts,
             "mode": self.mode,
             "arc": self.arc,
@@ -147,7 +147,7 @@ class PlanResult:
             **({"stages": self.stages} if self.stages else {}),
             **({"optimal_reason": self.optimal_reason} if self.optimal_reason else {}),
             **({"closure": self.closure} if self.closure else {}),
-            **({"planner_joint_error": self.joint_error} if self.joint_error is not None else {}),
+            **({"planner_joint_error": self.joint_error} if self.joint_error is not None and math.isfinite(self.joint_error) else {}),
             **({"reason": reason} if reason else {}),
             **extra,
         }

@@ -121,3 +121,18 @@ def test_a_primitive_plan_reaches_a_random_joint_goal_exactly_reactionless(tmp_p
     timed = tmp_path / "timed.json"  # retime keeps the joint goal
     assert main(["retime", str(out), "--out", str(timed), "--max-acceleration", "2.0"]) == 0
     assert load_plan(timed).goal_kind == "joints" and main(["verify", str(timed), "--max-joint-error", "1e-3"]) == 0
+
+
+def test_a_result_whose_plan_meets_a_singular_primitive_writes_strict_json():
+    """A steering plan that ends singular has an infinite planner error: the result block says null, not inf
+    (found on a Kinova joint goal, whose plan file could not be written)."""
+    import dataclasses
+    import math
+
+    from hdc_pin.planner import plan
+
+    problem = Problem(load_task(PAPER_SCENARIO))
+    result = dataclasses.replace(plan(problem, max_evaluations=50), error=math.inf, joint_error=math.inf)
+    block = result.result_block()
+    assert block["planner_error"] is None and "planner_joint_error" not in block
+    json.dumps(block, allow_nan=False)
