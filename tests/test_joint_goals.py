@@ -136,3 +136,21 @@ def test_a_result_whose_plan_meets_a_singular_primitive_writes_strict_json():
     block = result.result_block()
     assert block["planner_error"] is None and "planner_joint_error" not in block
     json.dumps(block, allow_nan=False)
+
+
+def test_bench_configs_with_joint_goals(capfd):
+    """``bench planner --configs N --goal-kind joints``: the random configurations themselves are the goals."""
+    from conftest import exit_2
+
+    argv = ["bench", "planner", "--configs", "2", "--scenario", str(PAPER_SCENARIO), "--goal-kind", "joints", "--json"]
+    capfd.readouterr()
+    assert main(argv) == 0
+    out = json.loads(capfd.readouterr().out)
+    assert [g["arm"] for g in out["goals"]] == ["paper_planar3"] * 2
+    for goal in out["goals"]:
+        assert goal["mode"] == "long" and "joint_error" in goal
+        assert goal["reached"] == (goal["joint_error"] <= 1e-3 and goal["reason"] == "")
+        if goal["reached"]:
+            assert goal["attitude_deviation"] <= 1e-8
+    assert out["summary"][0]["reached"] >= 1  # measured: the first (8.8 rad), the second stalls 0.19 rad short
+    exit_2(capfd, ["bench", "planner", "--goal-kind", "joints"], "--goal-kind: needs --configs N")

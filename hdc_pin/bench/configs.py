@@ -75,8 +75,8 @@ EXTRA_ARMS = (
 )  # fmt: skip
 
 
-def random_configuration_targets(problem: Problem, count: int, spread: float = 0.5, seed: int = 0, tries: int = 10000) -> list[np.ndarray]:
-    """End effectors (world frame [m]) of ``count`` random configurations within ``+-spread`` rad of the start.
+def random_configurations(problem: Problem, count: int, spread: float = 0.5, seed: int = 0, tries: int = 10000) -> list[np.ndarray]:
+    """``count`` random joint configurations (n,) [rad] within ``+-spread`` rad of the start.
 
     Each configuration is kept when it lies ``2 * planner.limit_margin``
     inside the joint limits and its bodies are clear by the collision margin
@@ -84,15 +84,24 @@ def random_configuration_targets(problem: Problem, count: int, spread: float = 0
     """
     rng = np.random.default_rng(seed)
     arm, margin = problem.arm, 2 * problem.task.planner.limit_margin
-    targets: list[np.ndarray] = []
+    found: list[np.ndarray] = []
     for _ in range(tries):
-        if len(targets) == count:
+        if len(found) == count:
             break
         phi = problem.start + rng.uniform(-spread, spread, size=arm.n)
         if np.any(arm.limit_margin(phi) < margin) or problem.collides(phi):
             continue
-        targets.append(problem.rollout.ee_and_base_in_world(phi)[0])
-    return targets
+        found.append(phi)
+    return found
+
+
+def random_configuration_targets(problem: Problem, count: int, spread: float = 0.5, seed: int = 0, tries: int = 10000) -> list[np.ndarray]:
+    """End effectors (world frame [m]) of :func:`random_configurations`."""
+    return [problem.rollout.ee_and_base_in_world(phi)[0] for phi in random_configurations(problem, count, spread, seed, tries)]
+
+
+#: The goal kinds of ``bench planner --configs --goal-kind``: the configuration's end-effector point, or the configuration itself.
+GOAL_KINDS = ("position", "joints")
 
 
 def extra_arm_problems() -> list[tuple[str, Problem]]:
@@ -115,17 +124,26 @@ def bench_configs(
     arms: list[tuple[str, Problem]] | None = None,
     progress: Callable[[dict], None] | None = None,
     changes: dict | None = None,
+    goal_kind: str = "position",
 ) -> list[dict]:
     """Plan ``count`` random-configuration targets per arm with each arm's planner options (``budget``
-    and ``changes`` replacing fields), verify each plan."""
+    and ``changes`` replacing fields), verify each plan. ``goal_kind = "joints"``: the configurations
+    themselves are the goals (joint goals, ``goal.joint_tolerance`` of the arm's task), a row then also
+    has ``joint_error`` (verify's, [rad])."""
+    if goal_kind not in GOAL_KINDS:
+        raise ValueError(f"goal_kind must be one of {GOAL_KINDS}, got {goal_kind!r}")
     rows = []
     with tempfile.TemporaryDirectory() as folder:
         for name, problem in arms if arms is not None else arm_problems():
             options = problem.task.planner.replace(**(changes or {}))
             if budget is not None:
                 options = options.replace(max_evaluations=budget)
-            for k, target in enumerate(random_configuration_targets(problem, count, spread, seed)):
-                goal = problem.with_goal(target)
+            for k, phi in enumerate(random_configurations(problem, count, spread, seed)):
+                target = problem.rollout.ee_and_base_in_world(phi)[0]
+                if goal_kind == "joints":
+                    goal = Problem(problem.task.with_joint_goal(phi.tolist(), key="goal.joints"), arm=problem.arm)
+                else:
+                    goal = problem.with_goal(target)
                 result = plan(goal, seed=seed, options=options)
                 _, report = write_plan(goal, Path(folder) / f"{name}_{k}.json", result.primitives, result.durations, continuous=result.continuous)
                 row = {
@@ -135,6 +153,7 @@ def bench_configs(
                     **verified_row(result, report, goal),
                     "continuous_arc": continuous_arc(result, goal, options),
                     "stages": dict(result.stages),
+                    **({"joint_error": report.get("joint_error_to_goal")} if goal_kind == "joints" else {}),
                 }
                 if not math.isfinite(row["error"]):
                     row["error"] = None

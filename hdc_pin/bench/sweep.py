@@ -18,7 +18,7 @@ from ..options import PlannerOptions
 from ..planfile.write import write_plan
 from ..planner import explain, plan
 from ..problem import Problem
-from ..search.optimal import optimizer_for
+from ..search.optimal import optimizer_for, solve_clear
 
 #: The ten goal directions (docs/benchmarks.md) around the start end effector (normalised when used).
 SWEEP_DIRECTIONS = ((1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1), (1, 1, 1), (-1, -1, 1), (1, -1, 0), (-1, 1, 0))
@@ -57,7 +57,9 @@ def continuous_arc(result, goal: Problem, options: PlannerOptions) -> float | No
     stage's where it ran, else the optimiser alone (None where it does not converge)."""
     if result.continuous_arc is not None:
         return result.continuous_arc
-    path = optimizer_for(goal, options, options.optimal_intervals).solve(goal.start, goal.goal)
+    optimizer = optimizer_for(goal, options, options.optimal_intervals)
+    # a joint goal's solve starts at rest, pulled by a penalty (solve_clear); a point's is the optimiser alone
+    path = solve_clear(goal, optimizer)[0] if goal.joint_goal else optimizer.solve(goal.start, goal.goal)
     return path.arc if path.success else None
 
 

@@ -46,6 +46,12 @@ def add_parsers(bench) -> None:
     b.add_argument("--configs", type=int, metavar="N", help="random-configuration targets instead: N per arm, each plan verified")
     b.add_argument("--spread", type=float, default=0.5, help="--configs: configurations within +-SPREAD rad of the start")
     b.add_argument("--extra-arms", action="store_true", help="--configs: add example-robot-data arms no scenario names")
+    b.add_argument(
+        "--goal-kind",
+        choices=("position", "joints"),
+        help="--configs: the configurations' end-effector points (position, the default) or the configurations themselves "
+        "(joints) as goals",
+    )
     b.add_argument("--mode", choices=("auto", "slots", "long", "optimal"), help="--configs and --sweep: replaces planner.mode")
     b.add_argument("--kind", choices=("primitives", "continuous"), help="--configs and --sweep: replaces planner.kind")
     b.add_argument("--max-time", type=float, help="--configs and --sweep: replaces planner.max_time [s]")
@@ -79,6 +85,8 @@ def run_bench_planner(args: argparse.Namespace) -> int:
     for name in ("seeds", "targets", "budget", "baseline_targets", "baseline_budget"):
         check_count(f"--{name.replace('_', '-')}", getattr(args, name), 1)
     scenarios = list(args.scenario or [])
+    if args.goal_kind is not None and args.configs is None:
+        raise ScenarioError("--goal-kind", "needs --configs N (random-configuration goals)")
     if args.configs is not None:
         return _run_configs(args, scenarios)
     if args.spatial or (args.sweep and not scenarios):
@@ -120,7 +128,10 @@ def _run_configs(args: argparse.Namespace, scenarios: list) -> int:
     check_count("--configs", args.configs, 1)
     check_positive("--spread", args.spread)
     arms = arm_problems(scenarios or SCENARIO_ARMS, include_extra=args.extra_arms)
-    rows = bench_configs(args.configs, spread=args.spread, budget=args.budget, arms=arms, progress=_progress, changes=_changes(args))
+    rows = bench_configs(
+        args.configs, spread=args.spread, budget=args.budget, arms=arms, progress=_progress, changes=_changes(args),
+        goal_kind=args.goal_kind or "position",
+    )
     summary = summarize_configs(rows)
     print(json.dumps({"goals": rows, "summary": summary}, indent=2) if args.json else format_configs_table(summary))
     return 0
