@@ -118,6 +118,9 @@ def test_a_primitive_plan_reaches_a_random_joint_goal_exactly_reactionless(tmp_p
     assert doc["kind"] == "primitives" and doc["result"]["mode"] == "long" and doc["goal"]["kind"] == "joints"
     assert doc["result"]["joint_error"] <= 1e-3 and doc["result"]["planner_joint_error"] <= 1e-3
     assert main(["verify", str(out), "--max-joint-error", "1e-3", "--max-attitude-deviation", "1e-8"]) == 0
+    figures = tmp_path / "figures"
+    assert main(["figures", str(out), "--out-dir", str(figures)]) == 0
+    assert (figures / "fig6_joint_error.png").stat().st_size > 10000 and len(list(figures.glob("*.png"))) == 5
     timed = tmp_path / "timed.json"  # retime keeps the joint goal
     assert main(["retime", str(out), "--out", str(timed), "--max-acceleration", "2.0"]) == 0
     assert load_plan(timed).goal_kind == "joints" and main(["verify", str(timed), "--max-joint-error", "1e-3"]) == 0

@@ -20,6 +20,9 @@
 5. ``fig5_rates.png``, for a plan timed under limits only (it has
    accelerations: ``hdc-pin retime``): joint velocities [rad/s] and
    accelerations [rad/s^2] against time with their limits (dashed, ``+-``).
+6. ``fig6_joint_error.png``, for a plan to a joint goal only (``goal.kind =
+   "joints"``): every joint's distance to its goal value ``|phi_j(t) -
+   phi_goal,j|`` [rad] against time, log scale, with ``goal.joint_tolerance``.
 
 Every PNG is written atomically (temporary file in the same folder, then
 ``os.replace``).
@@ -73,6 +76,10 @@ MAX_MARKED_SWITCHES = 120
 FIGURE_NAMES = ("fig1_primitives.png", "fig2_path.png", "fig3_joints.png", "fig4_attitude.png")
 #: The figure a plan timed under limits gets as well.
 TIMED_FIGURE_NAME = "fig5_rates.png"
+#: The figure of a plan to a joint goal.
+JOINT_GOAL_FIGURE_NAME = "fig6_joint_error.png"
+#: Joint errors below this are drawn at it on the log scale [rad].
+JOINT_ERROR_FLOOR = 1e-8
 
 def _convex_hull(points: np.ndarray) -> np.ndarray:
     """Convex hull (Andrew's monotone chain) of (k, 2) points, counter-clockwise."""
@@ -441,8 +448,26 @@ def figure_rates(plan: Plan, arm: FloatingArm, path: Path, dpi: int) -> Path:
     return _save(fig, path, dpi)
 
 
+def figure_joint_error(plan: Plan, path: Path, dpi: int) -> Path:
+    """A joint goal: each joint's distance to its goal value against time, log scale, and the tolerance."""
+    fig = _new_figure(10.0, 5.5)
+    ax = fig.subplots()
+    draw_segment_bands(ax, segment_spans(plan), labels=True)
+    t, error = plan.time, np.abs(plan.joints_path - plan.goal_joints)
+    for k, name in enumerate(plan.joints):
+        ax.semilogy(t, np.maximum(error[:, k], JOINT_ERROR_FLOOR), linewidth=1.5, label=name, zorder=3)
+    ax.axhline(plan.joint_tolerance, color="k", linestyle="--", linewidth=1.2, label=f"goal.joint_tolerance ({plan.joint_tolerance:g})", zorder=4)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel(f"|joint - goal| [rad]\n(values below {JOINT_ERROR_FLOOR:g} drawn at {JOINT_ERROR_FLOOR:g})")
+    ax.set_xlim(t[0], t[-1] if t[-1] > t[0] else t[0] + 1.0)
+    ax.grid(True, which="major", alpha=0.3)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=9, title="joint", title_fontsize=9)
+    fig.suptitle(f"Distance of every joint to the joint goal (largest at the end: {float(error[-1].max()):.3g} rad)", fontsize=12)
+    return _save(fig, path, dpi)
+
+
 def write_figures(plan: Plan | str | os.PathLike[str], out_dir: str | os.PathLike[str], *, dpi: int = 150) -> list[Path]:
-    """Write the PNG figures of a plan (four; five for a plan timed under limits; see the module docstring).
+    """Write the PNG figures of a plan (four; and five for a plan timed under limits, six for a joint goal; see the module docstring).
 
     Args:
         plan: A loaded plan or the path of a plan file.
@@ -450,7 +475,8 @@ def write_figures(plan: Plan | str | os.PathLike[str], out_dir: str | os.PathLik
         dpi: Resolution; at the default 150 every figure is at least 1500 px wide.
 
     Returns:
-        The paths written, in the order of :data:`FIGURE_NAMES`, then :data:`TIMED_FIGURE_NAME`.
+        The paths written, in the order of :data:`FIGURE_NAMES`, then :data:`TIMED_FIGURE_NAME`, then
+        :data:`JOINT_GOAL_FIGURE_NAME`.
 
     Raises:
         PlanFileError: Missing, corrupt or foreign plan file, or its URDF is gone.
@@ -466,7 +492,8 @@ def write_figures(plan: Plan | str | os.PathLike[str], out_dir: str | os.PathLik
         raise OutputError(out, "is not a folder")
     inputs = plan_file_inputs(plan)
     timed = plan.joint_accelerations is not None
-    names = FIGURE_NAMES + ((TIMED_FIGURE_NAME,) if timed else ())
+    joint_goal = plan.goal_joints is not None
+    names = FIGURE_NAMES + ((TIMED_FIGURE_NAME,) if timed else ()) + ((JOINT_GOAL_FIGURE_NAME,) if joint_goal else ())
     paths = [check_output_file(out / name, inputs) for name in names]  # before any figure is drawn
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -477,4 +504,4 @@ def write_figures(plan: Plan | str | os.PathLike[str], out_dir: str | os.PathLik
         figure_path(plan, arm, paths[1], dpi),
         figure_joints(plan, paths[2], dpi),
         figure_attitude(plan, paths[3], dpi),
-    ] + ([figure_rates(plan, arm, paths[4], dpi)] if timed else [])
+    ] + ([figure_rates(plan, arm, paths[4], dpi)] if timed else []) + ([figure_joint_error(plan, paths[-1], dpi)] if joint_goal else [])
