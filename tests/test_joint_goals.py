@@ -121,6 +121,15 @@ def test_a_primitive_plan_reaches_a_random_joint_goal_exactly_reactionless(tmp_p
     figures = tmp_path / "figures"
     assert main(["figures", str(out), "--out-dir", str(figures)]) == 0
     assert (figures / "fig6_joint_error.png").stat().st_size > 10000 and len(list(figures.glob("*.png"))) == 5
+    html = tmp_path / "replay.html"
+    assert main(["replay", str(out), "--html", str(html)]) == 0
+    assert "goal configuration (the joint goal)" in html.read_text()
+    from hdc_pin.present.scene import build_scene, recording_visualizer
+
+    vis, window = recording_visualizer()
+    build_scene(vis, load_plan(out), play=False)
+    ghost = [c for c in window.commands if b"goal_configuration" in c]
+    assert ghost and any(b"set_object" in c for c in ghost) and any(b"set_transform" in c for c in ghost)
     timed = tmp_path / "timed.json"  # retime keeps the joint goal
     assert main(["retime", str(out), "--out", str(timed), "--max-acceleration", "2.0"]) == 0
     assert load_plan(timed).goal_kind == "joints" and main(["verify", str(timed), "--max-joint-error", "1e-3"]) == 0

@@ -13,7 +13,8 @@ modules that import meshcat. The scene holds
   played in real time,
 - the end-effector path as line segments coloured by the primitive of each
   segment (:func:`hdc_pin.present.figures.primitive_color`), the base origin's path,
-  and the goal as a small red sphere.
+  and the goal as a small red sphere (a joint goal also as the arm drawn there,
+  translucent red, on the plan's last base pose).
 
 With ``thin`` (the default) every animation track and both paths keep only the
 samples that the viewer's linear interpolation cannot reproduce to
@@ -311,6 +312,13 @@ def build_scene(
         raise ModelError(str(arm.urdf_path), f"cannot show the visual geometry: {detail}")
     q0 = arm.configuration_with_base(plan.joints_path[0], plan.base_position[0], plan.base_orientation_xyzw[0])
     robot.display(q0)
+    if plan.goal_joints is not None:  # a joint goal: the arm there, translucent red, on the plan's last base pose
+        ghost = MeshcatVisualizer(arm.model, None, visual_model)
+        ghost.initViewer(viewer=vis)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # the robot above reported any problem with the meshes
+            ghost.loadViewerModel(rootNodeName=f"{ROOT_NODE}/goal_configuration", visual_color=list(GOAL_GHOST_RGBA))
+        ghost.display(arm.configuration_with_base(plan.goal_joints, plan.base_position[-1], plan.base_orientation_xyzw[-1]))
 
     # End-effector path coloured by primitive, base origin path, goal.
     tolerance = POSITION_FRACTION * radius
@@ -437,6 +445,10 @@ var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
 """
 
 
+#: Colour of the arm drawn at a joint goal (RGBA in [0, 1]: translucent red).
+GOAL_GHOST_RGBA = (0.88, 0.06, 0.06, 0.3)
+
+
 def _legend_html(plan: Plan, info: SceneInfo) -> str:
     items = []
     for p in sorted({seg.primitive for seg in plan.segments}, key=lambda v: (abs(v), -v)):
@@ -453,6 +465,8 @@ def _legend_html(plan: Plan, info: SceneInfo) -> str:
         f"<br>end-effector path by primitive:{''.join(items)}"
         f'<br><span class="swatch" style="background: #e01010; height: 8px; width: 8px"></span>goal '
         f'<span class="swatch" style="background: #202020; height: 8px; width: 8px"></span>start'
+        + ('<br><span class="swatch" style="background: rgba(224,16,16,0.3)"></span>goal configuration (the joint goal)'
+           if plan.goal_joints is not None else "")
     )
 
 
