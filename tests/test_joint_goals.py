@@ -166,3 +166,10 @@ def test_bench_configs_with_joint_goals(capfd):
             assert goal["attitude_deviation"] <= 1e-8
     assert out["summary"][0]["reached"] >= 1  # measured: the first (8.8 rad), the second stalls 0.19 rad short
     exit_2(capfd, ["bench", "planner", "--goal-kind", "joints"], "--goal-kind: needs --configs N")
+
+
+def test_the_paper_arm_stows_reactionlessly(tmp_path):
+    """The paper arm's stow posture (docs/method.md): the elbow folded to 120 / -120 deg, 1.83 rad from the start."""
+    out = tmp_path / "stow.json"
+    assert main(["plan", str(PAPER_SCENARIO), "--target-joints=0.2618,2.0944,-2.0944", "--out", str(out), "--quiet"]) == 0
+    assert main(["verify", str(out), "--max-joint-error", "1e-3", "--max-attitude-deviation", "1e-8", "--min-clearance", "0.005"]) == 0
