@@ -159,6 +159,12 @@ class FloatingArm:
         return np.minimum(phi - self.lower, self.upper - phi)
 
 
+def joint_error(joints: Sequence[float] | np.ndarray, goal_joints: Sequence[float] | np.ndarray) -> float:
+    """A joint goal's error: the largest ``|phi_j - phi_goal,j|`` over the joints [rad] (no wrapping of
+    continuous joints: the goal is the value, not the angle modulo a turn)."""
+    return float(np.max(np.abs(np.asarray(joints, dtype=float) - np.asarray(goal_joints, dtype=float))))
+
+
 @contextlib.contextmanager
 def _captured_c_stderr() -> Iterator[list[str]]:
     """Capture what C++ code (urdfdom) prints on file descriptor 2.

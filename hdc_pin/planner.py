@@ -35,7 +35,7 @@ import numpy as np
 
 from .exceptions import BudgetSpent, OptionError, SingularPrimitive
 from .mads import MadsOptions, MadsProgress, MadsResult, SearchState, minimize
-from .model import reach_bound
+from .model import joint_error, reach_bound
 from .options import PlannerOptions
 from .problem import Problem
 from .rollout import Segment
@@ -383,10 +383,10 @@ def _result(
         except SingularPrimitive as e:
             best = ctx.fine().memo[key] = dataclasses.replace(best, singular=e.primitive)
     reached = ctx.feasible(best) and best.error <= ctx.problem.tolerance
-    joint_error = None
+    end_joint_error = None
     if ctx.problem.joint_goal:
-        joint_error = float(np.abs(best.joints - ctx.problem.goal_joints).max())
-        reached = reached and joint_error <= ctx.problem.task.goal.joint_tolerance
+        end_joint_error = joint_error(best.joints, ctx.problem.goal_joints)
+        reached = reached and end_joint_error <= ctx.problem.task.goal.joint_tolerance
     gap = None
     if ctx.fidelity == "fast":  # how far the search's rollout of the answer was from the plan's
         fast = ctx.memo.get(key) or ctx.problem.evaluate(*key, fidelity="fast")
@@ -419,7 +419,7 @@ def _result(
         segment_count=sum(1 for p, t in zip(c, x) if p != 0 and t > 0),
         colliding_pair=None if best.first_collision is None else best.first_collision[1].pair,
         fidelity_gap=gap,
-        joint_error=joint_error,
+        joint_error=end_joint_error,
         **(extras or {}),
     )
 

@@ -254,6 +254,15 @@ class Problem:
         other.goal = other._goal_position(other.task)
         return other
 
+    def with_joint_goal(self, joints: Sequence[float], key: str = "goal.joints") -> Problem:
+        """The problem of a joint goal (rad, the planned joints' order), sharing model, geometry and
+        rollout; checked as :attr:`goal_joints` (``key`` names it in the error)."""
+        other = copy.copy(self)
+        other.task = self.task.with_joint_goal(joints, key=key)
+        other.goal_joints = other._goal_joints(other.task)
+        other.goal = other._goal_position(other.task)
+        return other
+
     def __copy__(self) -> Problem:
         other = object.__new__(Problem)
         other.__dict__.update(self.__dict__)

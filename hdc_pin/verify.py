@@ -43,7 +43,7 @@ import pinocchio as pin
 
 from .collision import CollisionChecker
 from .exceptions import HdcPinError, PlanFileError
-from .model import FloatingArm
+from .model import FloatingArm, joint_error
 from .momentum import solve_base_twist
 from .options import MAX_TRAJECTORY_SAMPLES
 from .planfile.format import Plan
@@ -304,9 +304,9 @@ def replay_plan(plan: Plan, substeps: int = 1, collision_checks: int | None = No
             "goal_kind": plan.goal_kind,
         }
         if plan.goal_joints is not None:  # a joint goal: the end's joints against it, and the end effector's point
-            joint_error = float(np.max(np.abs(phi[-1] - plan.goal_joints)))
-            report.update(joint_error_to_goal=joint_error, joint_tolerance=plan.joint_tolerance)
-            report["goal_reached"] = report["goal_reached"] and joint_error <= plan.joint_tolerance
+            error_to_joints = joint_error(phi[-1], plan.goal_joints)
+            report.update(joint_error_to_goal=error_to_joints, joint_tolerance=plan.joint_tolerance)
+            report["goal_reached"] = report["goal_reached"] and error_to_joints <= plan.joint_tolerance
     report.update(clearance)
     report.update(rate_limit_report(plan, arm))
     report["record_mismatches"] = record_mismatches(plan, arm, report)

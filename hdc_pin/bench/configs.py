@@ -141,7 +141,7 @@ def bench_configs(
             for k, phi in enumerate(random_configurations(problem, count, spread, seed)):
                 target = problem.rollout.ee_and_base_in_world(phi)[0]
                 if goal_kind == "joints":
-                    goal = Problem(problem.task.with_joint_goal(phi.tolist(), key="goal.joints"), arm=problem.arm)
+                    goal = problem.with_joint_goal(phi.tolist())
                 else:
                     goal = problem.with_goal(target)
                 result = plan(goal, seed=seed, options=options)

@@ -37,7 +37,7 @@ import casadi as ca
 import numpy as np
 
 from ..exceptions import OptionError
-from ..model import FloatingArm
+from ..model import FloatingArm, joint_error
 from .clearance import ClearanceRows
 from .collocation import resample_path
 from .ik import solve_ik_starts
@@ -230,6 +230,7 @@ class HermiteOptimizer:
         """
         n, N = self.arm.n, self.intervals
         start = np.asarray(start, dtype=float)
+        goal_joints = None if goal_joints is None else np.asarray(goal_joints, dtype=float)
         c0 = self.com(start)
         target = np.asarray(goal, dtype=float) - c0
         if isinstance(guess, HermitePath) and guess.joints.shape == (N + 1, n):  # a previous solution, as it was
@@ -240,7 +241,7 @@ class HermiteOptimizer:
                 if goal_joints is None:
                     end = solve_ik_starts(self.chain, target, start, self.lower, self.upper)[0]
                 else:  # penalised: at rest (feasible, the penalty pulls); else the straight line to the goal
-                    end = start if penalty else np.asarray(goal_joints, dtype=float)
+                    end = start if penalty else goal_joints
                 path = start + np.linspace(0.0, 1.0, N + 1)[:, None] * (end - start)
             else:
                 path = resample_path(np.asarray(guess.dense(1) if isinstance(guess, HermitePath) else guess, dtype=float), N + 1)
@@ -264,8 +265,8 @@ class HermiteOptimizer:
             lbg[self._equalities - 3 : self._equalities], ubg[self._equalities - 3 : self._equalities] = -np.inf, np.inf
             if not penalty:
                 last = slice(n * (N - 1), n * N)
-                lbx[last] = ubx[last] = x0[last] = np.asarray(goal_joints, dtype=float)
-        goal_q = np.zeros(n) if goal_joints is None else np.asarray(goal_joints, dtype=float)
+                lbx[last] = ubx[last] = x0[last] = goal_joints
+        goal_q = np.zeros(n) if goal_joints is None else goal_joints
         sol = self.solver(x0=x0, p=np.concatenate([start, target, goal_q, [penalty]]), lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
         stats = self.solver.stats()
         x = np.asarray(sol["x"]).ravel()
@@ -275,7 +276,7 @@ class HermiteOptimizer:
         dense = hermite_dense(joints, rates, 8)
         arc = float(np.linalg.norm(np.diff(dense, axis=0), axis=1).sum())
         # a joint goal: the joints' error decides (the end effector's goal is theirs)
-        missed = error if goal_joints is None else float(np.max(np.abs(joints[-1] - goal_joints)))
+        missed = error if goal_joints is None else joint_error(joints[-1], goal_joints)
         success = stats["return_status"] == "Solve_Succeeded" and missed <= GOAL_TOL
         g = np.asarray(sol["g"]).ravel()
         violation = float(max(0.0, np.max(lbg - g, initial=0.0), np.max(g - ubg, initial=0.0)))

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from ..model import FloatingArm
+from ..model import FloatingArm, joint_error
 from ..rollout import RolloutBackend, Segment, Trajectory
 from ..timing.retime import retime_segments, timed_plan_fields
 from ..verify import replay_plan
@@ -109,7 +109,7 @@ def measured_result(
     reached = error <= tolerance and trajectory.violation == 0.0
     joints = {}
     if goal_joints is not None:
-        joints["joint_error"] = float(np.max(np.abs(trajectory.joints[-1] - goal_joints)))
+        joints["joint_error"] = joint_error(trajectory.joints[-1], goal_joints)
         reached = reached and joints["joint_error"] <= joint_tolerance
     return {
         "status": "reached" if reached else "not_reached",

@@ -50,8 +50,9 @@ h)^(n - 3)`` near the boundary and as ``1 / distance`` to it: the paper
 arm's map goals took at most 24219 boxes (0.7 s, 4.9 mm out of reach), a
 goal 1.2 mm out 63727 (2.3 s); on the UR5, goals 0.1-0.4 m outside the
 workspace were still unproven after 200000 boxes (5-7 s each). The budget
-(:data:`PROOF_BOXES`) is therefore 200000, after which it stops unproven. Interval arithmetic on the chain would be the next step for
-6- and 7-joint arms.
+(:data:`PROOF_BOXES`) is therefore 200000, after which it stops unproven.
+Interval arithmetic on the chain would be the next step for 6- and 7-joint
+arms.
 """
 
 from __future__ import annotations
@@ -132,14 +133,15 @@ def chain_bounds(arm) -> tuple[np.ndarray, np.ndarray]:
         return value
 
     n = len(ids)
+    of_joint = [bound(jid) for jid in ids]  # the bound of each joint as the outer one
     M = np.zeros((n, n))
     for a in range(n):
         for b in range(n):
             if outboard(ids[b], ids[a]):
-                M[a, b] = bound(ids[b])
+                M[a, b] = of_joint[b]
             elif outboard(ids[a], ids[b]):
-                M[a, b] = bound(ids[a])
-    return np.diag(M).copy(), M
+                M[a, b] = of_joint[a]
+    return np.array(of_joint), M
 
 
 def prove_unreachable(problem: Problem, max_boxes: int = PROOF_BOXES) -> UnreachabilityProof:

@@ -63,6 +63,8 @@ class SearchContext:
         codes: The allowed signed codes (0 included).
         lower, upper: Bounds of the durations [s].
         target: Error at which the search stops: ``target_fraction * tolerance`` [m].
+        joint_target: Of a joint goal, the largest joint error at which it stops:
+            ``target_fraction * goal.joint_tolerance`` [rad].
         reserve: Slots the greedy construction leaves to the finishing step.
         rng: Seeded generator of the ideas that run outside MADS (the steering).
     """
@@ -89,6 +91,7 @@ class SearchContext:
         self.lower = np.zeros(self.h)
         self.upper = np.full(self.h, p.max_duration)
         self.target = self.options.target_fraction * p.tolerance
+        self.joint_target = self.options.target_fraction * p.task.goal.joint_tolerance
         self.reserve = min(3, max(0, self.h - 1))  # one slot per task dimension
         self.rng = np.random.default_rng(self.options.seed)  # the ideas outside MADS (MADS has its own)
 

@@ -18,14 +18,15 @@ moves every joint at once along the reaction null space:
    measures it as verify does and keeps the path only below
    :data:`ATTITUDE_TOL` (``hdc-pin verify`` measures it again, 1e-14 to
    1e-12 rad on the scenarios).
-A joint-configuration goal (``[goal] joints``) fixes the optimiser's last
-knot there instead of the end-effector rows, and the closing ends the last
-piece's flow on it; the plan then counts as reached when its last sample is
-within ``planner.target_fraction * goal.joint_tolerance`` of every goal joint.
-
 3. **Check** the samples: goal within the tolerance, joint-limit margin
    (``planner.limit_margin``), and no pair closer than the collision margin on
    the real geometry (every sample).
+
+A joint-configuration goal (``[goal] joints``) fixes the optimiser's last
+knot there instead of the end-effector rows, and the closing ends the last
+piece's flow on it; the plan then counts as reached when its last sample is
+within ``planner.target_fraction * goal.joint_tolerance`` of every goal joint
+(:attr:`SearchContext.joint_target`).
 
 The path's duration is its joint arc at 1 rad/s (the unit rate mode's
 speed): ``t = s arc``, ``qdot = (d phi / ds) / arc``. The rate jumps between
@@ -42,6 +43,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..model import joint_error
 from .context import SearchContext
 from .optimal import colliding_pairs, realiser_for, timed_solve
 
@@ -54,11 +56,6 @@ RK4_STEP = 0.005
 #: A joint goal's optimised path is closed on cubic samples at most this far apart [rad]
 #: (``Realiser(max_chord=...)``): its loops bend too much within one optimiser interval.
 JOINT_GOAL_CHORD = 0.2
-
-
-def joint_error(joints: np.ndarray, goal_joints: np.ndarray) -> float:
-    """Largest error of any joint against a joint goal [rad]."""
-    return float(np.max(np.abs(np.asarray(joints, dtype=float) - goal_joints)))
 
 
 @dataclass
@@ -119,12 +116,11 @@ def plan_continuous(ctx: SearchContext, deadline: float | None = None) -> Contin
         # a joint goal's path is long (bracket motion): a finer solve starts from the coarser converged one
         _, path, _, still_close = timed_solve(problem, options, intervals, stages, guess=converged if goal_joints is not None else None)
         t1 = time.perf_counter()
-        if path.success:
-            converged = path
         if not path.success:
             why.append(f"the trajectory optimiser did not converge at {intervals} intervals ({path.failure()})")
             intervals *= 2
             continue
+        converged = path
         outcome.continuous_arc = path.arc
         closed = realiser_for(problem)(
             path, problem.goal, spacing=problem.task.rollout.sample_spacing, max_step=RK4_STEP, goal_joints=goal_joints,
@@ -147,7 +143,7 @@ def plan_continuous(ctx: SearchContext, deadline: float | None = None) -> Contin
         if goal_joints is not None:
             outcome.joint_error = joint_error(joints[-1], goal_joints)
             outcome.closure["joint_error"] = outcome.joint_error
-            missed = outcome.joint_error > options.target_fraction * problem.task.goal.joint_tolerance  # as ctx.target
+            missed = outcome.joint_error > ctx.joint_target
         if not attitude <= ATTITUDE_TOL or missed:
             ends = f"end effector {closed.ee_error:.3g} m from the goal"
             if goal_joints is not None:

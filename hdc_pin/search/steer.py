@@ -58,6 +58,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..exceptions import BudgetSpent, SingularPrimitive
+from ..model import joint_error
 from ..problem import MAX_TRAJECTORY_SAMPLES
 from ..rollout import RolloutEnd, Segment
 from .context import SearchContext
@@ -163,7 +164,6 @@ class Steering:
         p = self.ctx.problem
         if self.joint_goal:  # a joint goal: its joints are the one waypoint, the goal itself
             self.waypoint = np.asarray(p.goal_joints, dtype=float)
-            self.joint_target = self.ctx.options.target_fraction * p.task.goal.joint_tolerance
         # The task's own rollout, not the search's fast one: a path of hundreds of segments
         # is sensitive to its start, and the steering builds it one checked piece at a time.
         self.problem, self.rollout, self.arm = p, p.rollout, p.arm
@@ -301,7 +301,7 @@ class Steering:
             residual = self.residual(end)
             if self.waypoint is None and float(np.linalg.norm(residual)) <= self.ctx.target:
                 break
-            if self.joint_goal and float(np.abs(residual).max()) <= self.joint_target:
+            if self.joint_goal and joint_error(end.joints, self.waypoint) <= self.ctx.joint_target:
                 break
             states = self.states_along(_segments(codes, x), base)
             J = np.empty((residual.size, k))
@@ -353,7 +353,7 @@ class Steering:
             trust = 1.0
             while True:
                 if self.joint_goal:  # the largest joint error decides [rad]
-                    error, target = float(np.abs(end.joints - self.waypoint).max()), self.joint_target
+                    error, target = joint_error(end.joints, self.waypoint), ctx.joint_target
                 else:
                     error, target = float(np.linalg.norm(end.ee_world - self.problem.goal)), ctx.target
                 if error < best[0]:
