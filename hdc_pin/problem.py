@@ -274,7 +274,8 @@ class Problem:
 
     def _goal_joints(self, task: PlanningTask) -> np.ndarray | None:
         """The joints of a joint goal (n,) [rad], checked: one per planned joint, within the limits less
-        ``planner.limit_margin``, clear of collisions by the margin; None for an end-effector goal."""
+        ``planner.limit_margin``, a continuous joint within a turn of its start, clear of collisions by
+        the margin; None for an end-effector goal."""
         if task.goal.joints is None:
             return None
         arm, margin = self.arm, task.planner.limit_margin
@@ -289,6 +290,14 @@ class Problem:
                 task.goal_key,
                 f"joint {arm.joint_names[j]!r} is to end at {goal[j]:.4f} rad ({math.degrees(goal[j]):.3f} deg), {where} "
                 f"[{arm.lower[j]:.4f}, {arm.upper[j]:.4f}] rad",
+            )
+        turns = np.isinf(arm.lower) & np.isinf(arm.upper) & (np.abs(goal - self.start) > 2 * math.pi)
+        if np.any(turns):  # an unbounded joint: a goal more than a turn away is a typo or 1e300, not a plan
+            j = int(np.argmax(turns))
+            raise ScenarioError(
+                task.goal_key,
+                f"joint {arm.joint_names[j]!r} (continuous) is to end {goal[j] - self.start[j]:.6g} rad from its start, more than "
+                "a turn (2 pi): give the angle within a turn of the start",
             )
         if self.collides(goal):
             raise ScenarioError(task.goal_key, f"the goal configuration brings two bodies closer than the collision margin ({task.collision.collision_margin:g} m)")

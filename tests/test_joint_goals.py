@@ -173,3 +173,12 @@ def test_the_paper_arm_stows_reactionlessly(tmp_path):
     out = tmp_path / "stow.json"
     assert main(["plan", str(PAPER_SCENARIO), "--target-joints=0.2618,2.0944,-2.0944", "--out", str(out), "--quiet"]) == 0
     assert main(["verify", str(out), "--max-joint-error", "1e-3", "--max-attitude-deviation", "1e-8", "--min-clearance", "0.005"]) == 0
+
+
+def test_a_continuous_joint_goal_more_than_a_turn_away_exits_2(tmp_path, capfd):
+    """Kinova's joint 1 is continuous (no limits): a goal 1e300 rad away is refused, not planned for the whole budget."""
+    from conftest import ROOT
+
+    kinova = ROOT / "scenarios" / "kinova_satellite.toml"
+    far = "--target-joints=1e300,2.618,4.7124,3.1415,2.618,0.0"
+    exit_2(capfd, ["plan", kinova, far, "--out", tmp_path / "p.json"], "(continuous) is to end 1e+300 rad from its start, more than a turn", tmp_path)
