@@ -43,6 +43,7 @@ from .search import Counts, Ledger, SearchContext, SearchIdea, build_ideas
 from .search.compress import compress
 from .search.context import Point, point_key
 from .search.continuous import ContinuousOutcome, plan_continuous
+from .search.manoeuvre import ManoeuvreOutcome, plan_manoeuvre
 from .search.neighbourhood import neighbours
 from .search.optimal import OptimalOutcome, plan_optimal
 from .search.polish import polish
@@ -91,6 +92,7 @@ class PlanResult:
             (:class:`hdc_pin.optimal.realise.JointPath`) the plan file holds, or None (the plan is ``(P, T)``).
         closure: ``planner.kind = "continuous"``: how closely the path was closed (gap, end-effector error).
         joint_error: Of a joint goal: largest joint error at the end of the plan [rad] (None otherwise).
+        rotation_error: Of a manoeuvre: angle between the final and commanded base orientations [rad].
     """
 
     reached: bool
@@ -122,6 +124,7 @@ class PlanResult:
     continuous: object | None = None
     closure: dict = field(default_factory=dict)
     joint_error: float | None = None
+    rotation_error: float | None = None
 
     def result_block(self, reason: str | None = None, **extra) -> dict:
         """The planner's entries of a plan file's ``result`` block (docs/formats.md, "result").
@@ -148,6 +151,7 @@ class PlanResult:
             **({"optimal_reason": self.optimal_reason} if self.optimal_reason else {}),
             **({"closure": self.closure} if self.closure else {}),
             **({"planner_joint_error": self.joint_error} if self.joint_error is not None and math.isfinite(self.joint_error) else {}),
+            **({"planner_rotation_error": self.rotation_error} if self.rotation_error is not None else {}),
             **({"reason": reason} if reason else {}),
             **extra,
         }
@@ -240,10 +244,13 @@ def plan(
         options = options.replace(seed=seed)
     if max_evaluations is not None:
         options = options.replace(max_evaluations=max_evaluations)
-    if options.kind == "continuous" and problem.task.rollout.time_scaling == "limits":
+    manoeuvre = problem.base_rotation is not None
+    if (options.kind == "continuous" or manoeuvre) and problem.task.rollout.time_scaling == "limits":
         raise OptionError("planner.kind", 'a continuous plan cannot be timed under limits (planner.time_scaling = "limits" times primitive segments)')
     ctx = SearchContext(problem, options, Ledger(options.max_evaluations), progress)
     deadline = None if options.max_time is None else ctx.start_time + options.max_time
+    if manoeuvre:  # the base is to turn: one continuous loop, whatever planner.kind says (no primitive turns it)
+        return _continuous_result(ctx, plan_manoeuvre(ctx, deadline), mode="manoeuvre")
     c0 = tuple(problem.initial_primitives)
     x0 = np.clip(np.asarray(problem.initial_durations, dtype=float), 0.0, problem.max_duration)
     distance = float(np.linalg.norm(problem.goal - problem.rollout.com_world))
@@ -303,13 +310,13 @@ def _optimal_result(ctx: SearchContext, optimal: OptimalOutcome, stages: dict) -
     return _result(ctx, None, c, x, stop, mode="optimal", extras=extras)
 
 
-def _continuous_result(ctx: SearchContext, outcome: ContinuousOutcome) -> PlanResult:
-    """The plan of the continuous stage: its closed path, or a stay where it has none."""
+def _continuous_result(ctx: SearchContext, outcome: ContinuousOutcome | ManoeuvreOutcome, mode: str = "continuous") -> PlanResult:
+    """The plan of the continuous (or manoeuvre) stage: its path, or a stay where it has none."""
     counts = ctx.ledger.counts()
     return PlanResult(
         reached=outcome.reached,
         status="reached" if outcome.reached else "not_reached",
-        stop="target_reached" if outcome.reached else "continuous_missed",
+        stop="target_reached" if outcome.reached else f"{mode}_missed",
         error=outcome.error,
         violation=max(0.0, -outcome.margin),
         margin=outcome.margin,
@@ -321,7 +328,7 @@ def _continuous_result(ctx: SearchContext, outcome: ContinuousOutcome) -> PlanRe
         history=(),
         counts=counts.as_dict(),
         ledger=counts,
-        mode="continuous",
+        mode=mode,
         arc=outcome.arc,
         continuous_arc=outcome.continuous_arc,
         stages=outcome.stages,
@@ -329,6 +336,7 @@ def _continuous_result(ctx: SearchContext, outcome: ContinuousOutcome) -> PlanRe
         continuous=outcome.path,
         closure=outcome.closure,
         joint_error=outcome.joint_error,
+        rotation_error=getattr(outcome, "rotation_error", None),
     )
 
 

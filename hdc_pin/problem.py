@@ -24,6 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 
 from .collision import Clearance, CollisionChecker, read_disabled_pairs
 from .exceptions import ScenarioError
@@ -177,7 +178,10 @@ class Problem:
         disabled_collision_pairs: Link pairs never checked (the SRDF's).
         start: (n,) start joints [rad].
         goal: (3,) goal position, world frame [m] (of a joint goal: where its joints put the end effector).
-        goal_joints: (n,) a joint-configuration goal [rad], or None (an end-effector goal).
+        goal_joints: (n,) a joint-configuration goal [rad], or None (an end-effector goal); of a
+            manoeuvre, the arm's end configuration (the start unless ``goal.joints`` gives one).
+        base_rotation: (3, 3) of a manoeuvre (``goal.base_rpy``): the commanded base orientation
+            relative to the start, else None.
         tolerance: Goal tolerance [m].
         slots: h, the number of slots of the search space ``(P, T)``.
         primitive_count: z, the number of primitives of the arm.
@@ -204,6 +208,7 @@ class Problem:
         self.collision_checker, self.disabled_collision_pairs = _collision_checker(task, arm, self.start)
         self.rollout: RolloutBackend = make_rollout(arm, self.start, rollout)
         self._fast_rollouts: dict[float, RolloutBackend] = {}  # by goal tolerance; shared by with_goal copies
+        self.base_rotation = self._base_rotation(task, arm)
         self.goal_joints = self._goal_joints(task)
         self.goal = self._goal_position(task)
         self.tolerance = task.goal.tolerance
@@ -238,10 +243,14 @@ class Problem:
         return require_velocity_limits(arm, str(task.robot.urdf or task.robot.arm or "the URDF")), accelerations
 
     @classmethod
-    def from_scenario(cls, path: str | Path, target: Sequence[float] | None = None, target_joints: Sequence[float] | None = None) -> Problem:
-        """Load a scenario file (optionally replacing its goal by ``target`` [m], or by the joint goal
-        ``target_joints`` [rad]) and build the problem."""
+    def from_scenario(cls, path: str | Path, target: Sequence[float] | None = None, target_joints: Sequence[float] | None = None,
+                      base_rpy: Sequence[float] | None = None) -> Problem:
+        """Load a scenario file (optionally replacing its goal by ``target`` [m], by the joint goal
+        ``target_joints`` [rad], or by the manoeuvre ``base_rpy`` [rad], ending at ``target_joints``
+        if given) and build the problem."""
         task = load_task(path)
+        if base_rpy is not None:
+            return cls(task.with_base_goal(base_rpy, target_joints))
         if target_joints is not None:
             return cls(task.with_joint_goal(target_joints))
         return cls(task if target is None else task.with_goal(target))
@@ -277,6 +286,8 @@ class Problem:
         ``planner.limit_margin``, a continuous joint within a turn of its start, clear of collisions by
         the margin; None for an end-effector goal."""
         if task.goal.joints is None:
+            if task.goal.base_rpy is not None:  # a manoeuvre ends where it started
+                return self.start.copy()
             return None
         arm, margin = self.arm, task.planner.limit_margin
         goal = np.asarray(task.goal.joints, dtype=float)
@@ -308,7 +319,27 @@ class Problem:
         """The goal is a joint configuration (:attr:`goal_joints`), not an end-effector point."""
         return self.goal_joints is not None
 
+    @staticmethod
+    def _base_rotation(task: PlanningTask, arm: FloatingArm) -> np.ndarray | None:
+        """The commanded base orientation of a manoeuvre (3, 3), checked: only about axes the arm turns."""
+        if task.goal.base_rpy is None:
+            return None
+        rotation = pin.rpy.rpyToMatrix(*task.goal.base_rpy)
+        turn = pin.log3(rotation)
+        held = [r - 3 for r in arm.controlled_rows]
+        free = [i for i in range(3) if i not in held and abs(turn[i]) > 1e-12]
+        if free:
+            axis = "xyz"[free[0]]
+            raise ScenarioError("goal.base_rpy", f"turns the base {turn[free[0]]:.6g} rad about {axis}, an axis this arm cannot turn "
+                                                 f"(robot.controlled_axes = {arm.controlled_axes!r})")
+        if np.linalg.norm(turn) > math.pi - 1e-6:
+            raise ScenarioError("goal.base_rpy", "is a half turn: the shorter way round is not defined; command less than 180 deg")
+        return rotation
+
     def _goal_position(self, task: PlanningTask) -> np.ndarray:
+        if self.base_rotation is not None:  # where the end configuration puts the end effector, the base turned
+            c0 = self.rollout.com_world
+            return c0 + self.base_rotation @ (self.rollout.ee_and_base_in_world(self.goal_joints)[0] - c0)
         if self.goal_joints is not None:  # where the goal joints put the end effector, the CoM fixed
             return np.asarray(self.rollout.ee_and_base_in_world(self.goal_joints)[0], dtype=float)
         if task.goal.position is not None:

@@ -38,7 +38,7 @@ else:  # pragma: no cover - Python 3.10
 _KEYS = {
     "robot": {"urdf", "arm", "base", "end_effector", "controlled_axes", "joints", "joint_limits_deg", "srdf", "max_acceleration"},
     "start": {"joints_deg", "joints"},
-    "goal": {"position", "offset", "tolerance", "joints", "joint_tolerance"},
+    "goal": {"position", "offset", "tolerance", "joints", "joint_tolerance", "base_rpy", "base_tolerance"},
     "planner": planner_table_keys(),
 }
 _BASE_KEYS = {"mass", "size", "inertia", "mount_xyz", "mount_rpy"}
@@ -154,10 +154,12 @@ def _parse(path: Path, doc: dict) -> PlanningTask:
     elif "joints" in start:
         start_joints = tuple(check_vector("start.joints", start["joints"]))
 
-    if sum(k in goal for k in ("position", "offset", "joints")) != 1:
-        raise ScenarioError("goal", "give exactly one of position, offset or joints")
-    if "joint_tolerance" in goal and "joints" not in goal:
+    if "base_rpy" not in goal and sum(k in goal for k in ("position", "offset", "joints")) != 1:
+        raise ScenarioError("goal", "give exactly one of position, offset, joints or base_rpy")
+    if "joint_tolerance" in goal and "joints" not in goal and "base_rpy" not in goal:
         raise ScenarioError("goal.joint_tolerance", "is the tolerance of a joints goal: give goal.joints")
+    if "base_tolerance" in goal and "base_rpy" not in goal:
+        raise ScenarioError("goal.base_tolerance", "is the tolerance of a manoeuvre: give goal.base_rpy")
     return PlanningTask(
         robot=_parse_robot(path.parent, robot),
         goal=Goal(
@@ -166,6 +168,8 @@ def _parse(path: Path, doc: dict) -> PlanningTask:
             joints=goal.get("joints"),
             tolerance=goal.get("tolerance", Goal.__dataclass_fields__["tolerance"].default),
             joint_tolerance=goal.get("joint_tolerance", Goal.__dataclass_fields__["joint_tolerance"].default),
+            base_rpy=goal.get("base_rpy"),
+            base_tolerance=goal.get("base_tolerance", Goal.__dataclass_fields__["base_tolerance"].default),
         ),
         start=start_joints,
         space=SearchSpace.from_table(planner),

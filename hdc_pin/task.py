@@ -37,6 +37,12 @@ class Goal:
             the plan's joints (the end effector's goal is then where these joints put it).
         tolerance: Largest end-effector distance to the goal that counts as reached [m].
         joint_tolerance: Of a joint goal: largest error of any joint at the end that counts as reached [rad].
+        base_rpy: An attitude manoeuvre (the "falling cat"): the base's final orientation relative
+            to its start, roll-pitch-yaw as in URDF (``R = Rz(yaw) Ry(pitch) Rx(roll)``) [rad],
+            reached by arm motion alone; ``joints`` is then the arm's end configuration
+            (None: back at the start), not a goal of its own.
+        base_tolerance: Of a manoeuvre: largest angle between the base's final and commanded
+            orientations that counts as reached [rad].
     """
 
     position: tuple[float, float, float] | None = None
@@ -44,10 +50,17 @@ class Goal:
     tolerance: float = 0.001
     joints: tuple[float, ...] | None = None
     joint_tolerance: float = 0.001
+    base_rpy: tuple[float, float, float] | None = None
+    base_tolerance: float = 1e-4
 
     def __post_init__(self) -> None:
-        if sum(v is not None for v in (self.position, self.offset, self.joints)) != 1:
-            raise ScenarioError("goal", "give exactly one of position, offset or joints")
+        if self.base_rpy is not None:
+            if self.position is not None or self.offset is not None:
+                raise ScenarioError("goal.base_rpy", "a manoeuvre with an end-effector goal is not supported: give base_rpy alone "
+                                                     "or with goal.joints (the arm's end configuration)")
+            object.__setattr__(self, "base_rpy", tuple(check_vector("goal.base_rpy", self.base_rpy, 3)))
+        elif sum(v is not None for v in (self.position, self.offset, self.joints)) != 1:
+            raise ScenarioError("goal", "give exactly one of position, offset, joints or base_rpy")
         for name in ("position", "offset"):
             value = getattr(self, name)
             if value is not None:
@@ -56,11 +69,12 @@ class Goal:
             object.__setattr__(self, "joints", tuple(check_vector("goal.joints", self.joints)))
         object.__setattr__(self, "tolerance", check_number("goal.tolerance", self.tolerance, positive=True))
         object.__setattr__(self, "joint_tolerance", check_number("goal.joint_tolerance", self.joint_tolerance, positive=True))
+        object.__setattr__(self, "base_tolerance", check_number("goal.base_tolerance", self.base_tolerance, positive=True))
 
     @property
     def kind(self) -> str:
-        """``"joints"`` for a joint-configuration goal, else ``"position"`` (an end-effector point)."""
-        return "joints" if self.joints is not None else "position"
+        """``"base"`` for a manoeuvre, ``"joints"`` for a joint-configuration goal, else ``"position"`` (an end-effector point)."""
+        return "base" if self.base_rpy is not None else "joints" if self.joints is not None else "position"
 
 
 @dataclass(frozen=True)
@@ -103,6 +117,14 @@ class PlanningTask:
         """The same task with a joint-configuration goal (rad, the planned joints' order); the tolerances are kept."""
         goal = Goal(joints=tuple(check_vector(key, list(joints))), tolerance=self.goal.tolerance, joint_tolerance=self.goal.joint_tolerance)
         return replace(self, goal=goal, goal_key=key)
+
+    def with_base_goal(self, rpy: Sequence[float], joints: Sequence[float] | None = None, key: str = "--base-rpy") -> PlanningTask:
+        """The same task as a manoeuvre to the base orientation ``rpy`` [rad] (:attr:`Goal.base_rpy`),
+        the arm ending at ``joints`` (None: at its start); the tolerances are kept."""
+        end = None if joints is None else tuple(check_vector("--target-joints", list(joints)))
+        goal = Goal(base_rpy=tuple(check_vector(key, list(rpy), 3)), joints=end, joint_tolerance=self.goal.joint_tolerance,
+                    base_tolerance=self.goal.base_tolerance)
+        return replace(self, goal=goal, goal_key="--target-joints" if joints is not None else self.goal_key)
 
     def with_goal(self, position: Sequence[float], key: str = "--target") -> PlanningTask:
         """The same task with the goal at ``position`` (world frame [m]); the tolerance is kept."""

@@ -231,6 +231,15 @@ def integrate_base(arm: FloatingArm, t: np.ndarray, phi: np.ndarray, dphi: np.nd
     return BaseMotion(base_q=base_q, finite_samples=finite_samples, base_angular_velocity_max=w_max)
 
 
+def _deviation_from_plan(plan: Plan, motion: BaseMotion) -> np.ndarray:
+    """(N, 3) ``log3(R_plan^T R)`` of a manoeuvre: the replayed base against the plan's ``trajectory.base_orientation_xyzw``."""
+    out = np.full((plan.time.size, 3), np.nan)
+    for i in range(motion.finite_samples):
+        R_plan = pin.Quaternion(plan.base_orientation_xyzw[i]).matrix()
+        out[i] = pin.log3(R_plan.T @ pin.XYZQUATToSE3(motion.base_q[i]).rotation)
+    return out
+
+
 def replay_plan(plan: Plan, substeps: int = 1, collision_checks: int | None = None) -> Replay:
     """Replay a plan through the full momentum equations; see the module docstring.
 
@@ -265,6 +274,8 @@ def replay_plan(plan: Plan, substeps: int = 1, collision_checks: int | None = No
     q = arm.configuration(phi[0])  # base at the world origin, identity attitude
     com0 = pin.centerOfMass(model, data, q).copy()
     attitude_log = motion.attitude_log()
+    if plan.base_rpy is not None:  # a manoeuvre: the attitude is to follow the plan's, so deviations are from it
+        attitude_log = _deviation_from_plan(plan, motion)
     base_position = np.full((N, 3), np.nan)
     ee = np.full((N, 3), np.nan)
     com_drift = np.full(N, np.nan)
@@ -307,6 +318,15 @@ def replay_plan(plan: Plan, substeps: int = 1, collision_checks: int | None = No
             error_to_joints = joint_error(phi[-1], plan.goal_joints)
             report.update(joint_error_to_goal=error_to_joints, joint_tolerance=plan.joint_tolerance)
             report["goal_reached"] = report["goal_reached"] and error_to_joints <= plan.joint_tolerance
+        if plan.base_rpy is not None and motion.finite_samples == N:  # the base's final orientation against the commanded one
+            R_end = pin.XYZQUATToSE3(motion.base_q[-1]).rotation
+            rotation_error = float(np.linalg.norm(pin.log3(plan.base_rotation.T @ R_end)))
+            report.update(base_rotation_final=pin.log3(R_end).tolist(), base_rpy_final=pin.rpy.matrixToRpy(R_end).tolist(),
+                          base_rotation_error=rotation_error, base_tolerance=plan.base_tolerance)
+            report["goal_reached"] = report["goal_reached"] and rotation_error <= plan.base_tolerance
+        elif plan.base_rpy is not None:
+            report.update(base_rotation_final=None, base_rpy_final=None, base_rotation_error=math.nan, base_tolerance=plan.base_tolerance)
+            report["goal_reached"] = False
     report.update(clearance)
     report.update(rate_limit_report(plan, arm))
     report["record_mismatches"] = record_mismatches(plan, arm, report)

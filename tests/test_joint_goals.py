@@ -86,7 +86,7 @@ def test_bad_joint_goals_exit_2(tmp_path, capfd, reactionless_end):
     exit_2(capfd, [*plan, "--target-joints", "0.1,3.0,0.2"], "joint 'joint2' is to end at 3.0000 rad", out)
     exit_2(capfd, [*plan, "--target-joints", "0.1,0.2,0.3", "--target", "1,1,0"], "give --target (an end-effector point) or --target-joints", out)
     both = scenario_variant(tmp_path, PAPER_SCENARIO, **{"[goal]\n": "[goal]\njoints = [0.1, 0.2, 0.3]\n"})
-    exit_2(capfd, ["plan", both, "--out", out / "p.json"], "goal: give exactly one of position, offset or joints", out)
+    exit_2(capfd, ["plan", both, "--out", out / "p.json"], "goal: give exactly one of position, offset, joints or base_rpy", out)
     tight = scenario_variant(tmp_path, PAPER_SCENARIO, **{"[goal]\n": "[goal]\njoint_tolerance = 0\n"})
     exit_2(capfd, ["plan", tight, "--out", out / "p.json"], "goal.joint_tolerance", out)
 

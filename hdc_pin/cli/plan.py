@@ -22,6 +22,11 @@ def add_parsers(sub) -> None:
         help="Q1,Q2,...: a joint-configuration goal instead (rad, in the order of the plan's joints; --target-joints=-0.5,... "
         "when the first is negative)",
     )
+    p.add_argument(
+        "--base-rpy",
+        help="R,P,Y: an attitude manoeuvre instead: turn the base to this orientation relative to its start (rad, "
+        "R = Rz(Y) Ry(P) Rx(R)) by arm motion alone, the arm back at its start (or at --target-joints)",
+    )
     p.add_argument("--seed", type=int, help="planner seed (default: the scenario's)")
     p.add_argument("--max-evaluations", type=int, help="evaluation budget (default: the scenario's)")
     p.add_argument(
@@ -65,9 +70,12 @@ def run_plan(args: argparse.Namespace) -> int:
     check_count("--max-evaluations", args.max_evaluations, 1)
     if args.target and args.target_joints:
         raise ScenarioError("--target-joints", "give --target (an end-effector point) or --target-joints, not both")
+    if args.target and args.base_rpy:
+        raise ScenarioError("--base-rpy", "a manoeuvre with an end-effector goal is not supported: give --base-rpy alone or with --target-joints")
     target = parse_target(args.target) if args.target else None
     joints = parse_numbers("--target-joints", args.target_joints, "Q1,Q2,... in radians") if args.target_joints else None
-    problem = Problem.from_scenario(args.scenario, target=target, target_joints=joints)
+    base_rpy = parse_numbers("--base-rpy", args.base_rpy, "R,P,Y in radians", counts=(3,)) if args.base_rpy else None
+    problem = Problem.from_scenario(args.scenario, target=target, target_joints=joints, base_rpy=base_rpy)
     options = problem.task.planner
     if args.mode is not None:
         options = options.replace(mode=args.mode)
@@ -98,11 +106,16 @@ def run_plan(args: argparse.Namespace) -> int:
             f"{figure(doc['result']['attitude_deviation_max'])} rad, {result.evaluations} evaluations, "
             f"{result.wall_time:.2f} s (stop: {result.stop})"
         )
-        if "joint_error" in doc["result"]:
+        if "rotation_error" in doc["result"]:
+            print(f"manoeuvre: base orientation error (replay) {figure(doc['result']['rotation_error'])} rad "
+                  f"(tolerance {problem.task.goal.base_tolerance:g} rad), the arm ends {doc['result']['joint_error']:.3g} rad from its end configuration")
+        elif "joint_error" in doc["result"]:
             print(f"joint goal: largest joint error {doc['result']['joint_error']:.3g} rad (tolerance {problem.task.goal.joint_tolerance:g} rad)")
-        if result.mode == "continuous":
+        if result.mode in ("continuous", "manoeuvre"):
             samples = 0 if result.continuous is None else len(result.continuous.time)
-            print(f"continuous plan: {samples} samples, joint arc {result.arc:.2f} rad", end="")
+            print(f"{result.mode} plan: {samples} samples, joint arc {result.arc:.2f} rad", end="")
+            if result.closure.get("isoperimetric_arc"):
+                print(f" (isoperimetric estimate {result.closure['isoperimetric_arc']:.2f} rad)", end="")
         else:
             print(f"{result.mode} plan: {result.segment_count} segments, joint arc {result.arc:.2f} rad", end="")
         if result.compression:

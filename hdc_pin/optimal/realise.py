@@ -133,11 +133,14 @@ class JointPath:
         time: (M,) [s], not decreasing (equal at a doubled sample where the rate jumps).
         joints: (M, n) [rad].
         rates: (M, n) [rad/s].
+        orientations: (M, 4) base quaternions (xyzw) of a manoeuvre's path (the base turns), or
+            None: the attitude is held.
     """
 
     time: np.ndarray
     joints: np.ndarray
     rates: np.ndarray
+    orientations: np.ndarray | None = None
 
 
 class _Field:

@@ -91,6 +91,9 @@ class SymbolicArm:
         positions: (3, 1) SX origin of every joint frame of the model, base frame [m]
             (index: Pinocchio joint id; 0 the universe, 1 the base).
         rotations: (3, 3) SX orientation of every joint frame, base frame.
+        H_b: (3, 3) SX locked rotational inertia of the whole system about its CoM, base
+            frame [kg m^2]: the angular centroidal rows of the base's angular columns, so that
+            zero momentum turns the base at ``w = -H_b^-1 H_bm phidot`` (base frame) [rad/s].
     """
 
     n: int
@@ -106,6 +109,7 @@ class SymbolicArm:
     f_H: ca.Function
     positions: tuple = ()
     rotations: tuple = ()
+    H_b: ca.SX | None = None
 
     def r_value(self, phi: np.ndarray) -> np.ndarray:
         """``r(phi)`` (3,) [m] as a numpy array."""
@@ -184,6 +188,8 @@ def symbolic_arm(arm: FloatingArm, phi: ca.SX | None = None) -> SymbolicArm:
         second[i] = ca.mtimes([Ri, ca.DM(model.inertias[i].inertia), Ri.T]) + masses[i] * (
             ca.dot(coms[i], coms[i]) * ca.DM.eye(3) - ca.mtimes(coms[i], coms[i].T)
         )
+    # the whole system about its CoM: H_b = sum_i G_i - M (|c|^2 I - c c^T) (before the subtree sums)
+    H_b = sum((second[i] for i in bodies), ca.SX.zeros(3, 3)) - total * (ca.dot(com, com) * ca.DM.eye(3) - ca.mtimes(com, com.T))
     for j in range(model.njoints - 1, 2, -1):
         parent = model.parents[j]
         if parent >= 2:
@@ -228,4 +234,5 @@ def symbolic_arm(arm: FloatingArm, phi: ca.SX | None = None) -> SymbolicArm:
         f_H=ca.Function("H_bm", [phi], [H_bm], opts),
         positions=tuple(positions),
         rotations=tuple(rotations),
+        H_b=H_b,
     )

@@ -104,13 +104,18 @@ def measured_result(
     """The measured entries of a plan's ``result`` block: status, end-effector error [m],
     joint-limit violation and margin [rad] of the samples, the replay's attitude deviation [rad];
     for a joint goal (``goal_joints``, ``joint_tolerance``) also ``joint_error``, the largest
-    joint error at the end [rad], which the status then needs within ``joint_tolerance`` too."""
+    joint error at the end [rad], which the status then needs within ``joint_tolerance`` too; for a
+    manoeuvre (the report has ``base_rotation_error``) also ``rotation_error`` [rad], needed within
+    the report's ``base_tolerance``."""
     error = float(np.linalg.norm(trajectory.end_effector[-1] - goal))
     reached = error <= tolerance and trajectory.violation == 0.0
     joints = {}
     if goal_joints is not None:
         joints["joint_error"] = joint_error(trajectory.joints[-1], goal_joints)
         reached = reached and joints["joint_error"] <= joint_tolerance
+    if "base_rotation_error" in report:  # a manoeuvre: the replay's final base orientation against the commanded one
+        joints["rotation_error"] = rotation = report["base_rotation_error"]
+        reached = reached and rotation is not None and rotation <= report["base_tolerance"]
     return {
         "status": "reached" if reached else "not_reached",
         **joints,

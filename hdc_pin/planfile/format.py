@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 
 from ..exceptions import PlanFileError
 from ..files import write_output
@@ -58,6 +59,10 @@ class Plan:
             samples are the path, every joint moving at once; ``planner.kind``).
         goal_joints: (n,) of a joint-configuration goal (``goal.kind = "joints"``) [rad], else None.
         joint_tolerance: Of a joint goal: largest joint error that counts as reached [rad], else None.
+            Of a manoeuvre both are its end configuration's.
+        base_rpy: (3,) of a manoeuvre (``goal.kind = "base"``): the commanded base orientation
+            relative to the start, roll-pitch-yaw [rad], else None.
+        base_tolerance: Of a manoeuvre: largest final base orientation error that counts as reached [rad].
     """
 
     path: Path
@@ -84,11 +89,20 @@ class Plan:
     kind: str = "primitives"
     goal_joints: np.ndarray | None = None
     joint_tolerance: float | None = None
+    base_rpy: np.ndarray | None = None
+    base_tolerance: float | None = None
 
     @property
     def goal_kind(self) -> str:
-        """``"joints"`` (a joint-configuration goal) or ``"position"`` (an end-effector point)."""
-        return "joints" if self.goal_joints is not None else "position"
+        """``"base"`` (a manoeuvre), ``"joints"`` (a joint-configuration goal) or ``"position"`` (an end-effector point)."""
+        return "base" if self.base_rpy is not None else "joints" if self.goal_joints is not None else "position"
+
+    @property
+    def base_rotation(self) -> np.ndarray | None:
+        """Of a manoeuvre: the commanded base orientation (3, 3) (``R = Rz(yaw) Ry(pitch) Rx(roll)``), else None."""
+        if self.base_rpy is None:
+            return None
+        return pin.rpy.rpyToMatrix(*self.base_rpy)
 
     @property
     def result(self) -> dict:
@@ -371,6 +385,9 @@ def parse_plan(doc: Any, path: str | Path) -> Plan:
     if not (math.isfinite(tolerance) and tolerance > 0):
         raise PlanFileError(path, f"goal.tolerance must be a finite number > 0, got {tolerance!r}")
     goal_joints, joint_tolerance = _joint_goal(doc, n, path)
+    base_rpy, base_tolerance = _base_goal(doc, path)
+    if base_rpy is None and np.any(np.abs(quaternions[:, :3]) > 1e-9):
+        raise PlanFileError(path, "trajectory.base_orientation_xyzw turns the base, but the goal is not a manoeuvre (goal.kind = \"base\")")
     return Plan(
         path=path,
         data=doc,
@@ -398,17 +415,35 @@ def parse_plan(doc: Any, path: str | Path) -> Plan:
         kind=kind,
         goal_joints=goal_joints,
         joint_tolerance=joint_tolerance,
+        base_rpy=base_rpy,
+        base_tolerance=base_tolerance,
     )
 
 
-#: ``goal.kind``: an end-effector point (absent in files written before joint goals) or a joint configuration.
-GOAL_KINDS = ("position", "joints")
+#: ``goal.kind``: an end-effector point (absent in files written before joint goals), a joint
+#: configuration, or a manoeuvre (the base turned; ``goal.joints`` its end configuration).
+GOAL_KINDS = ("position", "joints", "base")
 
 
 def add_joint_goal(doc: dict, goal_joints: np.ndarray | None, joint_tolerance: float | None) -> None:
     """Record a joint goal in a plan document's ``goal`` block (nothing for an end-effector goal)."""
     if goal_joints is not None:
         doc["goal"].update(kind="joints", joints=np.asarray(goal_joints, dtype=float).tolist(), joint_tolerance=float(joint_tolerance))
+
+
+def add_base_goal(doc: dict, base_rpy: tuple[float, float, float], base_tolerance: float) -> None:
+    """Record a manoeuvre in a plan document's ``goal`` block (after :func:`add_joint_goal`, which gave its end joints)."""
+    doc["goal"].update(kind="base", base_rpy=[float(v) for v in base_rpy], base_tolerance=float(base_tolerance))
+
+
+def _base_goal(doc: dict, path: Path) -> tuple[np.ndarray | None, float | None]:
+    """``goal.base_rpy`` (3,) [rad] and ``goal.base_tolerance`` [rad] of a manoeuvre, or (None, None)."""
+    if doc["goal"].get("kind", "position") != "base":
+        return None, None
+    tolerance = _get(doc, "goal.base_tolerance", (int, float), path)
+    if isinstance(tolerance, bool) or not (math.isfinite(tolerance) and tolerance > 0):
+        raise PlanFileError(path, f"goal.base_tolerance must be a finite number > 0, got {tolerance!r}")
+    return _array(doc, "goal.base_rpy", (3,), path), float(tolerance)
 
 
 def _joint_goal(doc: dict, n: int, path: Path) -> tuple[np.ndarray | None, float | None]:

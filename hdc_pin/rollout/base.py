@@ -32,6 +32,7 @@ from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
+import pinocchio as pin
 
 from ..model import FloatingArm
 from ..options import RolloutOptions
@@ -134,8 +135,11 @@ def trajectory_from_samples(
     velocities: Sequence[np.ndarray],
     segment: Sequence[int],
     accelerations: Sequence[np.ndarray] | None = None,
+    orientations: np.ndarray | None = None,
 ) -> Trajectory:
-    """A :class:`Trajectory` from its samples: end effector and base placed through the fixed CoM, attitude held."""
+    """A :class:`Trajectory` from its samples: end effector and base placed through the fixed CoM,
+    attitude held, or turned by ``orientations`` ((N, 4) base quaternions xyzw, a manoeuvre's):
+    then ``p_world = c_0 + R (p - c_0)`` for the positions the held attitude would give."""
     joint_array = np.array(joints)
     ee = np.empty((len(time), 3))
     base = np.empty((len(time), 3))
@@ -143,6 +147,12 @@ def trajectory_from_samples(
         ee[i], base[i] = rollout.ee_and_base_in_world(p)
     quat = np.zeros((len(time), 4))
     quat[:, 3] = 1.0
+    if orientations is not None:
+        quat = np.array(orientations, dtype=float)
+        c0 = rollout.com_world
+        for i, xyzw in enumerate(quat):
+            R = pin.Quaternion(xyzw).matrix()
+            ee[i], base[i] = c0 + R @ (ee[i] - c0), c0 + R @ (base[i] - c0)
     margin = float(np.min(rollout.arm.limit_margin(joint_array)))
     return Trajectory(
         time=np.array(time),

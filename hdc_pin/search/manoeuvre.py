@@ -1,0 +1,217 @@
+"""Attitude manoeuvres (``[goal] base_rpy``): the base turned by arm motion alone, the arm back at its start.
+
+The reverse of the paper's problem: here the base *must* turn, by the commanded
+rotation ``R_cmd``, and the arm ends at its start (or at ``goal.joints``).
+Zero momentum makes the base attitude the holonomy of the joint loop
+(:mod:`hdc_pin.optimal.manoeuvre`), so the plan is a continuous joint path
+(``kind = "continuous"``, every joint moving at once), not a sequence of
+primitives: a primitive holds the attitude by construction and cannot turn it.
+
+1. **Guesses**: the connection's curvature at the start, measured from small
+   circles in every joint pair, and circles in the planes where it turns the
+   base most about the commanded axis (also the isoperimetric estimate of the
+   arc, :attr:`ManoeuvreOutcome.isoperimetric_arc`).
+2. **Optimise** each guess (least energy, rotation rows exact, joint limits with
+   ``planner.limit_margin`` held at :data:`~hdc_pin.optimal.manoeuvre.LIMIT_POINTS` points).
+3. **Sample** the shortest converged loop at ``planner.sample_spacing``:
+   ``t = s * arc`` (a mean speed of 1 rad/s, the unit rate mode's), the base
+   orientation at every sample from the optimiser's own RK4 (8 substeps per
+   sample interval), which the plan file records and verify replays against.
+4. **Check** it: rotation within ``planner.target_fraction * goal.base_tolerance``,
+   joint-limit margin, and no pair closer than the collision margin (real
+   geometry, every sample). A loop that collides is solved again with the
+   clearance rows of every checked pair (:mod:`hdc_pin.optimal.clearance`).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from ..model import joint_error
+from .context import SearchContext
+from .optimal import _arm_key, cached, chain_for, colliding_pairs
+
+#: Points of ``s`` the joint step between samples is measured on.
+STEP_PROBES = 4096
+
+
+@dataclass
+class ManoeuvreOutcome:
+    """What the manoeuvre stage found (the fields :class:`hdc_pin.search.continuous.ContinuousOutcome` has, and the base's).
+
+    Attributes:
+        path: The loop's samples (:class:`hdc_pin.optimal.realise.JointPath`, with the base
+            quaternions at them), or None.
+        reached: Rotation, end joints, limits and clearance all hold.
+        arc: Joint arc of the loop [rad].
+        continuous_arc: The same (the optimiser's path is the plan) [rad], or None.
+        isoperimetric_arc: The circle estimate ``2 sqrt(pi theta / sigma_1)`` [rad].
+        rotation_error: Angle between the loop's final and the commanded base orientation [rad].
+        stages: Wall time [s]: ``optimiser`` (guesses and IPOPT), ``realisation`` (sampling and checks).
+        reason: Why it missed (empty when reached).
+        closure: ``rotation_error``, ``isoperimetric_arc``, ``guess``, ``ipopt_status`` of the kept loop.
+        error: End-effector distance to ``problem.goal`` at the end [m].
+        margin: Smallest distance to a joint limit along the loop [rad].
+        joint_error: Largest joint error at the end against the end configuration [rad].
+    """
+
+    path: object | None = None
+    reached: bool = False
+    arc: float = 0.0
+    continuous_arc: float | None = None
+    isoperimetric_arc: float | None = None
+    rotation_error: float = float("inf")
+    stages: dict = field(default_factory=dict)
+    reason: str = ""
+    closure: dict = field(default_factory=dict)
+    error: float = float("inf")
+    margin: float = float("nan")
+    joint_error: float | None = None
+
+
+def loop_optimizer_for(ctx: SearchContext, pairs: frozenset[int] = frozenset()):
+    """The manoeuvre NLP of the problem's arm, with the clearance rows of the checked ``pairs`` (built once per process)."""
+    import casadi as ca
+
+    from ..optimal.clearance import clearance_constraints
+    from ..optimal.manoeuvre import LoopOptimizer
+
+    problem, margin = ctx.problem, ctx.options.limit_margin
+    axes = tuple(r - 3 for r in problem.arm.controlled_rows)
+    collision_margin = problem.task.collision.collision_margin
+    key = ("manoeuvre", _arm_key(problem), margin, collision_margin if pairs else None, tuple(sorted(pairs)))
+
+    def build():
+        chain, clearance = chain_for(problem), None
+        if pairs:
+            rows = clearance_constraints(chain, problem.collision_checker, collision_margin)
+            held = [int(i) for i in np.flatnonzero(np.isin(rows.pairs, sorted(pairs)))]
+            clearance = ca.Function("clearance_held", [chain.phi], [rows(chain.phi)[held]])
+        return LoopOptimizer(problem.arm, axes, margin, clearance=clearance, chain=chain)
+
+    return cached(key, build)
+
+
+def rotation_angle(R_a: np.ndarray, R_b: np.ndarray) -> float:
+    """Angle of ``R_a^T R_b`` [rad]."""
+    return float(np.linalg.norm(pin.log3(R_a.T @ R_b)))
+
+
+def plan_manoeuvre(ctx: SearchContext, deadline: float | None = None) -> ManoeuvreOutcome:
+    """Find and check the loop of a manoeuvre (module docstring)."""
+    problem, options = ctx.problem, ctx.options
+    arm, R_cmd = problem.arm, problem.base_rotation
+    phi0, phi1 = problem.start, problem.goal_joints
+    outcome = ManoeuvreOutcome(error=_end_error(ctx, phi0, np.eye(3)), margin=float(np.min(arm.limit_margin(phi0[None]))),
+                               joint_error=joint_error(phi0, phi1), rotation_error=rotation_angle(R_cmd, np.eye(3)))
+    if outcome.rotation_error <= _rotation_target(ctx) and outcome.joint_error <= ctx.joint_target:
+        outcome.reached = True  # already there: a stay
+        return outcome
+    stages = outcome.stages
+    t0 = time.perf_counter()
+    optimizer = loop_optimizer_for(ctx)
+    rotation = pin.log3(R_cmd)
+    theta = float(np.linalg.norm(rotation))
+    q_cmd = pin.Quaternion(R_cmd).coeffs()
+    margin = options.limit_margin
+    lower = np.where(np.isfinite(arm.lower), arm.lower + margin, -1e19)
+    upper = np.where(np.isfinite(arm.upper), arm.upper - margin, 1e19)
+    line = [("line", np.zeros((2 * optimizer.K, arm.n)))] if outcome.joint_error > 0 else []
+    F = optimizer.curvature(phi0) if theta > 0 else None
+
+    def circles(repeat: int, count: int) -> list[tuple[str, np.ndarray]]:
+        return [(name, x) for name, x, _ in optimizer.circle_guesses(F, rotation, count, repeat)] if theta > 0 else []
+
+    if theta > 0:
+        first = optimizer.circle_guesses(F, rotation, 1)
+        outcome.isoperimetric_arc = 2.0 * math.sqrt(math.pi * theta / first[0][2]) if first else None
+    why: list[str] = []
+    close: set[int] = set()
+    # free loops first (the shortest, when clear); then, for the pairs they bring too close, the
+    # clearance held from circles run 2..K times (smaller, so they start clearer)
+    rounds = [(frozenset(), circles(1, 2) + line)] + [(None, circles(k, 1)) for k in range(2, optimizer.K + 1)]
+    for pairs, guesses in rounds:
+        held = frozenset(close) if pairs is None else pairs
+        if pairs is None and not (close and problem.avoids_collisions):
+            break
+        nlp = loop_optimizer_for(ctx, held) if held else optimizer
+        solved = []
+        for name, guess in guesses:
+            if deadline is not None and time.perf_counter() > deadline:
+                why.append("the time limit was reached in the manoeuvre stage")
+                break
+            solution = nlp.solve(phi0, phi1, q_cmd, guess, lower, upper, name + (", clearance held" if held else ""))
+            solved.append(solution)
+        stages["optimiser"] = time.perf_counter() - t0 - stages.get("realisation", 0.0)
+        converged = sorted((s for s in solved if s.success), key=lambda s: s.energy)
+        if not converged:
+            status = ", ".join(f"{s.guess}: {s.status} (rotation rows {s.residual:.3g})" for s in solved) or "no guess"
+            why.append(f"the manoeuvre optimiser did not converge ({status})")
+        for solution in converged:
+            miss, pairs_close = _take(ctx, outcome, optimizer, solution)
+            if miss is None:
+                outcome.reached, outcome.reason = True, ""
+                return outcome
+            why.append(miss)
+            close |= pairs_close
+        if why and why[-1].startswith("the time limit"):
+            break
+    if not outcome.reached and outcome.path is not None:  # a loop that misses is not the plan: the arm stays
+        outcome.path, outcome.arc = None, 0.0
+        outcome.error, outcome.margin = _end_error(ctx, phi0, np.eye(3)), float(np.min(arm.limit_margin(phi0[None])))
+        outcome.joint_error, outcome.rotation_error = joint_error(phi0, phi1), rotation_angle(R_cmd, np.eye(3))
+    outcome.reason = "; then ".join(why)
+    return outcome
+
+
+def _rotation_target(ctx: SearchContext) -> float:
+    """The rotation error the stage accepts [rad]: ``planner.target_fraction * goal.base_tolerance``."""
+    return ctx.options.target_fraction * ctx.problem.task.goal.base_tolerance
+
+
+def _end_error(ctx: SearchContext, phi: np.ndarray, R: np.ndarray) -> float:
+    """End-effector distance to ``problem.goal`` with the joints at ``phi`` and the base turned by ``R`` [m]."""
+    c0 = ctx.problem.rollout.com_world
+    ee = c0 + R @ (ctx.problem.rollout.ee_and_base_in_world(phi)[0] - c0)
+    return float(np.linalg.norm(ee - ctx.problem.goal))
+
+
+def _take(ctx: SearchContext, outcome: ManoeuvreOutcome, optimizer, solution) -> tuple[str | None, set]:
+    """Sample ``solution`` into ``outcome`` (module docstring, steps 3-4): why it misses (None if not) and the pairs too close."""
+    from ..optimal.realise import JointPath
+
+    t0 = time.perf_counter()
+    problem, arm = ctx.problem, ctx.problem.arm
+    phi0, delta = problem.start, problem.goal_joints - problem.start
+    x = solution.x
+    probes, _ = optimizer.path(x, phi0, delta, np.linspace(0.0, 1.0, STEP_PROBES + 1))
+    steps = np.abs(np.diff(probes, axis=0))
+    arc = float(np.linalg.norm(np.diff(probes, axis=0), axis=1).sum())
+    count = max(64, math.ceil(steps.max() * STEP_PROBES / problem.task.rollout.sample_spacing))
+    s = np.linspace(0.0, 1.0, count + 1)
+    joints, slopes = optimizer.path(x, phi0, delta, s)
+    orientations = optimizer.orientations(x, phi0, delta, s)
+    R_end = pin.Quaternion(orientations[-1]).matrix()
+    outcome.path = JointPath(time=s * arc, joints=joints, rates=slopes / arc, orientations=orientations)
+    outcome.arc, outcome.continuous_arc = arc, arc
+    outcome.rotation_error = rotation_angle(problem.base_rotation, R_end)
+    outcome.error, outcome.joint_error = _end_error(ctx, joints[-1], R_end), joint_error(joints[-1], problem.goal_joints)
+    outcome.margin = float(np.min(arm.limit_margin(joints)))
+    outcome.closure = {"rotation_error": outcome.rotation_error, "guess": solution.guess, "ipopt_status": solution.status,
+                       "energy": solution.energy, **({"isoperimetric_arc": outcome.isoperimetric_arc} if outcome.isoperimetric_arc else {})}
+    close = colliding_pairs(problem, joints) if problem.avoids_collisions else set()
+    outcome.stages["realisation"] = outcome.stages.get("realisation", 0.0) + (time.perf_counter() - t0)
+    if outcome.rotation_error > _rotation_target(ctx):
+        return f"the loop turns the base to {outcome.rotation_error:.3g} rad of the commanded orientation", close
+    if outcome.margin < ctx.options.limit_margin - 1e-9:
+        j = int(np.argmin(arm.limit_margin(joints).min(axis=0)))
+        return f"the loop ({solution.guess}) comes within {max(outcome.margin, 0.0):.4f} rad of a limit of {arm.joint_names[j]}", close
+    if close:
+        a, b = problem.collision_checker.pair_names[min(close)]
+        return f"the loop ({solution.guess}, {arc:.3g} rad) comes closer than the collision margin between {a} and {b}", close
+    return None, close
