@@ -537,7 +537,7 @@ def explain(result: PlanResult, problem: Problem) -> str:
             f"the goal is {distance:.3f} m from the system's fixed centre of mass, farther than the arm can reach "
             f"({reach_bound(problem.arm):.3f} m)"
         )
-    if result.mode in ("optimal", "continuous"):
+    if result.mode in ("optimal", "continuous", "manoeuvre"):
         return f"{result.mode} stage: {result.optimal_reason or 'the realised path misses the goal'}"
     why = _explain_search(result, problem)
     if result.joint_error is not None:

@@ -520,6 +520,10 @@ def _record_figure_mismatches(plan: Plan, report: dict, tol: float) -> list[str]
     checked = [("position_error", report["end_effector_error_to_goal"], tol), ("joint_limit_violation", report["joint_limit_violation"], 1e-9)]
     if "joint_error_to_goal" in report:
         checked.append(("joint_error", report["joint_error_to_goal"], 1e-9))
+    if "base_rotation_error" in report:  # a manoeuvre: its recorded orientation error, and reached only within the tolerance
+        checked.append(("rotation_error", report["base_rotation_error"], 1e-9))
+        if result.get("status") == "reached" and not report["base_rotation_error"] <= plan.base_tolerance:
+            out.append(f"result.status is 'reached', but the replayed base ends {report['base_rotation_error']:.3g} rad from the commanded orientation")
     for key, replayed, limit in checked:
         if key in result:
             value = result[key]

@@ -48,10 +48,12 @@ def add_parsers(bench) -> None:
     b.add_argument("--extra-arms", action="store_true", help="--configs: add example-robot-data arms no scenario names")
     b.add_argument(
         "--goal-kind",
-        choices=("position", "joints"),
+        choices=("position", "joints", "base"),
         help="--configs: the configurations' end-effector points (position, the default) or the configurations themselves "
-        "(joints) as goals",
+        "(joints) as goals; base (no --configs): attitude manoeuvres of --angles about every axis each arm turns "
+        "(default arms: the paper's planar arm, the UR5 and the Panda)",
     )
+    b.add_argument("--angles", default="5,15,30", help="--goal-kind base: comma-separated commanded angles [deg]")
     b.add_argument("--mode", choices=("auto", "slots", "long", "optimal"), help="--configs and --sweep: replaces planner.mode")
     b.add_argument("--kind", choices=("primitives", "continuous"), help="--configs and --sweep: replaces planner.kind")
     b.add_argument("--max-time", type=float, help="--configs and --sweep: replaces planner.max_time [s]")
@@ -85,6 +87,8 @@ def run_bench_planner(args: argparse.Namespace) -> int:
     for name in ("seeds", "targets", "budget", "baseline_targets", "baseline_budget"):
         check_count(f"--{name.replace('_', '-')}", getattr(args, name), 1)
     scenarios = list(args.scenario or [])
+    if args.goal_kind == "base":
+        return _run_manoeuvres(args, scenarios)
     if args.goal_kind is not None and args.configs is None:
         raise ScenarioError("--goal-kind", "needs --configs N (random-configuration goals)")
     if args.configs is not None:
@@ -134,4 +138,20 @@ def _run_configs(args: argparse.Namespace, scenarios: list) -> int:
     )
     summary = summarize_configs(rows)
     print(json.dumps({"goals": rows, "summary": summary}, indent=2) if args.json else format_configs_table(summary))
+    return 0
+
+
+def _run_manoeuvres(args: argparse.Namespace, scenarios: list) -> int:
+    """``bench planner --goal-kind base``: attitude manoeuvres per arm, axis and angle."""
+    from ..bench.configs import arm_problems
+    from ..bench.manoeuvres import MANOEUVRE_SCENARIOS, bench_manoeuvres, format_manoeuvre_table
+
+    if args.configs is not None:
+        raise ScenarioError("--configs", "--goal-kind base runs manoeuvres of --angles, not random configurations")
+    angles = parse_numbers("--angles", args.angles, "comma-separated angles in degrees", positive=True)
+    if max(angles) >= 180.0:
+        raise ScenarioError("--angles", f"must be below 180 deg, got {max(angles):g}")
+    arms = arm_problems(scenarios or MANOEUVRE_SCENARIOS, include_extra=args.extra_arms)
+    rows = bench_manoeuvres(arms, angles, progress=_progress, changes=_changes(args))
+    print(json.dumps(rows, indent=2) if args.json else format_manoeuvre_table(rows))
     return 0

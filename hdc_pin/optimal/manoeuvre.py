@@ -44,6 +44,7 @@ from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
+import pinocchio as pin
 
 from ..model import FloatingArm
 from .symbolic import SymbolicArm, symbolic_arm
@@ -84,10 +85,10 @@ class LoopSolution:
 
     Attributes:
         x: (2K, n) Fourier coefficients [rad].
-        success: IPOPT converged and the rotation rows hold.
+        success: IPOPT converged and the finely integrated rotation is within the accuracy.
         status: IPOPT's return status.
         energy: ``E`` [rad^2].
-        residual: Largest rotation row left [sin(rad / 2)].
+        residual: Angle between the finely integrated final base orientation and the commanded one [rad].
         guess: Name of the initial guess.
         solve_time: Seconds.
     """
@@ -244,9 +245,40 @@ class LoopOptimizer:
             out.append((f"circle {r // 2 + 1}" + (f" run {repeat} times" if repeat > 1 else ""), x, float(S[r])))
         return out
 
+    def fine_end(self, x: np.ndarray, phi0: np.ndarray, delta: np.ndarray) -> np.ndarray:
+        """The loop's final base quaternion (xyzw) by RK4 on 8 times the NLP's steps."""
+        return self.orientations(x, phi0, delta, np.linspace(0.0, 1.0, 2 * self.steps + 1), substeps=4)[-1]
+
     def solve(self, phi0: np.ndarray, phi1: np.ndarray, q_cmd: np.ndarray, guess: np.ndarray, lower: np.ndarray,
-              upper: np.ndarray, name: str = "") -> LoopSolution:
-        """Solve from ``guess`` ((2K, n)) between the ends, to the commanded quaternion (xyzw)."""
+              upper: np.ndarray, name: str = "", accuracy: float = 1e-6, corrections: int = 3) -> LoopSolution:
+        """Solve from ``guess`` ((2K, n)) between the ends, to the commanded quaternion (xyzw).
+
+        The NLP's RK4 has :data:`STEPS` steps; where the finer integration (:meth:`fine_end`) ends
+        more than ``accuracy`` [rad] from ``q_cmd``, the NLP is solved again from its answer for the
+        target ``q_cmd (x) d``, ``d = q_fine^-1 (x) q_coarse`` its own error (defect correction), up
+        to ``corrections`` times.
+        """
+        delta = np.asarray(phi1, dtype=float) - phi0
+        cmd = pin.Quaternion(np.asarray(q_cmd, dtype=float))
+        target, solution, spent = cmd, None, 0.0
+        for _ in range(corrections + 1):
+            solution = self._solve(phi0, phi1, target.coeffs(), guess, lower, upper, name)
+            spent += solution.solve_time
+            if not solution.success:
+                break
+            fine = pin.Quaternion(self.fine_end(solution.x, phi0, delta))
+            solution.residual = float(np.linalg.norm(pin.log3((cmd.inverse() * fine).matrix())))
+            if solution.residual <= accuracy:
+                break
+            coarse = pin.Quaternion(np.asarray(self.f_q1(solution.x, phi0, delta)).ravel())
+            target, guess = cmd * (fine.inverse() * coarse), solution.x
+        solution.success = solution.success and solution.residual <= accuracy
+        solution.solve_time = spent
+        return solution
+
+    def _solve(self, phi0: np.ndarray, phi1: np.ndarray, q_cmd: np.ndarray, guess: np.ndarray, lower: np.ndarray,
+               upper: np.ndarray, name: str = "") -> LoopSolution:
+        """One IPOPT solve from ``guess``; ``residual`` the largest rotation row left."""
         t0 = time.perf_counter()
         delta = np.asarray(phi1, dtype=float) - phi0
         rows = self._rot_rows

@@ -22,7 +22,12 @@
    accelerations [rad/s^2] against time with their limits (dashed, ``+-``).
 6. ``fig6_joint_error.png``, for a plan to a joint goal only (``goal.kind =
    "joints"``): every joint's distance to its goal value ``|phi_j(t) -
-   phi_goal,j|`` [rad] against time, log scale, with ``goal.joint_tolerance``.
+   phi_goal,j|`` [rad] against time, log scale, with ``goal.joint_tolerance``
+   (also for a manoeuvre: its end configuration).
+7. ``fig7_base_attitude.png``, for a manoeuvre only (``goal.kind = "base"``): the
+   replayed base rotation ``log3 R(t)`` per world axis [deg] against time, with
+   the commanded rotation (dashed). Fig. 4 then shows the deviation from the
+   plan's recorded attitude, not from the start's.
 
 Every PNG is written atomically (temporary file in the same folder, then
 ``os.replace``).
@@ -38,6 +43,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 
 # The Agg canvas is used directly (no pyplot, no matplotlib.use): the backend
 # of anyone else in the process is left alone.
@@ -61,7 +67,7 @@ from ..planfile.read import (
 from ..primitives import enumerate_primitives, rate_bound
 from ..rollout import Segment, make_rollout
 from ..timing.limits import urdf_velocity_limits
-from ..verify import replay_plan, strict_plan
+from ..verify import integrate_base, replay_plan, strict_plan
 from .drawing import ArmDrawing, ArmGeometry
 from .style import primitive_color, signed_label
 
@@ -78,6 +84,8 @@ FIGURE_NAMES = ("fig1_primitives.png", "fig2_path.png", "fig3_joints.png", "fig4
 TIMED_FIGURE_NAME = "fig5_rates.png"
 #: The figure of a plan to a joint goal.
 JOINT_GOAL_FIGURE_NAME = "fig6_joint_error.png"
+#: Figure 7, of a manoeuvre only.
+MANOEUVRE_FIGURE_NAME = "fig7_base_attitude.png"
 #: Joint errors below this are drawn at it on the log scale [rad].
 JOINT_ERROR_FLOOR = 1e-8
 
@@ -413,7 +421,8 @@ def figure_attitude(plan: Plan, path: Path, dpi: int) -> Path:
     ax.semilogy(t, np.maximum(replay.attitude_deviation, ATTITUDE_FLOOR), color="k", linewidth=2.0,
                 label="|log3 R| (total)", zorder=4)
     ax.set_xlabel("time [s]")
-    ax.set_ylabel(f"base attitude deviation [rad]\n(values below {ATTITUDE_FLOOR:g} drawn at {ATTITUDE_FLOOR:g})")
+    what = "from the plan's attitude" if plan.base_rpy is not None else ""
+    ax.set_ylabel(f"base attitude deviation {what}[rad]\n(values below {ATTITUDE_FLOOR:g} drawn at {ATTITUDE_FLOOR:g})")
     ax.set_xlim(t[0], t[-1] if t[-1] > t[0] else t[0] + 1.0)
     ax.grid(True, which="major", alpha=0.3)
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=9)
@@ -466,6 +475,25 @@ def figure_joint_error(plan: Plan, path: Path, dpi: int) -> Path:
     return _save(fig, path, dpi)
 
 
+def figure_base_attitude(plan: Plan, arm: FloatingArm, path: Path, dpi: int) -> Path:
+    """A manoeuvre: the replayed base rotation per world axis against time, with the commanded one."""
+    motion = integrate_base(arm, plan.time, plan.joints_path, plan.joint_velocities)
+    turned, commanded = np.degrees(motion.attitude_log()), np.degrees(pin.log3(plan.base_rotation))
+    fig = _new_figure(10.0, 5.5)
+    ax = fig.subplots()
+    for k, axis in enumerate(_AXIS_NAMES):
+        line = ax.plot(plan.time, turned[:, k], linewidth=1.8, label=f"about {axis} (replay)", zorder=3)[0]
+        ax.axhline(commanded[k], color=line.get_color(), linestyle="--", linewidth=1.0, label=f"commanded about {axis}", zorder=2)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("base rotation log3 R [deg], world axes")
+    ax.set_xlim(plan.time[0], plan.time[-1] if plan.time[-1] > plan.time[0] else plan.time[0] + 1.0)
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=9)
+    error = float(np.linalg.norm(pin.log3(plan.base_rotation.T @ pin.exp3(np.radians(turned[-1])))))
+    fig.suptitle(f"Base attitude turned by the arm's motion (final error {error:.3g} rad)", fontsize=12)
+    return _save(fig, path, dpi)
+
+
 def write_figures(plan: Plan | str | os.PathLike[str], out_dir: str | os.PathLike[str], *, dpi: int = 150) -> list[Path]:
     """Write the PNG figures of a plan (four; and five for a plan timed under limits, six for a joint goal; see the module docstring).
 
@@ -476,7 +504,7 @@ def write_figures(plan: Plan | str | os.PathLike[str], out_dir: str | os.PathLik
 
     Returns:
         The paths written, in the order of :data:`FIGURE_NAMES`, then :data:`TIMED_FIGURE_NAME`, then
-        :data:`JOINT_GOAL_FIGURE_NAME`.
+        :data:`JOINT_GOAL_FIGURE_NAME`, then :data:`MANOEUVRE_FIGURE_NAME`.
 
     Raises:
         PlanFileError: Missing, corrupt or foreign plan file, or its URDF is gone.
@@ -493,7 +521,9 @@ def write_figures(plan: Plan | str | os.PathLike[str], out_dir: str | os.PathLik
     inputs = plan_file_inputs(plan)
     timed = plan.joint_accelerations is not None
     joint_goal = plan.goal_joints is not None
+    manoeuvre = plan.base_rpy is not None
     names = FIGURE_NAMES + ((TIMED_FIGURE_NAME,) if timed else ()) + ((JOINT_GOAL_FIGURE_NAME,) if joint_goal else ())
+    names += (MANOEUVRE_FIGURE_NAME,) if manoeuvre else ()
     paths = [check_output_file(out / name, inputs) for name in names]  # before any figure is drawn
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -504,4 +534,6 @@ def write_figures(plan: Plan | str | os.PathLike[str], out_dir: str | os.PathLik
         figure_path(plan, arm, paths[1], dpi),
         figure_joints(plan, paths[2], dpi),
         figure_attitude(plan, paths[3], dpi),
-    ] + ([figure_rates(plan, arm, paths[4], dpi)] if timed else []) + ([figure_joint_error(plan, paths[-1], dpi)] if joint_goal else [])
+    ] + ([figure_rates(plan, arm, paths[4], dpi)] if timed else []) + (
+        [figure_joint_error(plan, paths[4 + timed], dpi)] if joint_goal else []
+    ) + ([figure_base_attitude(plan, arm, paths[-1], dpi)] if manoeuvre else [])

@@ -254,6 +254,18 @@ def _path_segments(points: np.ndarray, primitives: np.ndarray) -> tuple[np.ndarr
     return vertices.T.astype(np.float32), np.repeat(colours, 2, axis=0).T.astype(np.float32)
 
 
+def _goal_base_pose(arm: FloatingArm, plan: Plan) -> tuple[np.ndarray, np.ndarray]:
+    """Base position and quaternion (xyzw) of the goal ghost: the plan's last, or for a manoeuvre the commanded
+    attitude about the fixed CoM ``c_0``: ``p_b = c_0 - R_cmd c(phi_end)`` (``c`` the CoM in the base frame)."""
+    if plan.base_rpy is None:
+        return plan.base_position[-1], plan.base_orientation_xyzw[-1]
+    data = arm.create_data()
+    c0 = pin.centerOfMass(arm.model, data, arm.configuration_with_base(plan.joints_path[0], plan.base_position[0], plan.base_orientation_xyzw[0]))
+    c_end = pin.centerOfMass(arm.model, data, arm.configuration(plan.goal_joints))
+    R = plan.base_rotation
+    return c0 - R @ c_end, pin.Quaternion(R).coeffs()
+
+
 def build_scene(
     vis: meshcat.Visualizer,
     plan: Plan,
@@ -313,12 +325,13 @@ def build_scene(
     q0 = arm.configuration_with_base(plan.joints_path[0], plan.base_position[0], plan.base_orientation_xyzw[0])
     robot.display(q0)
     if plan.goal_joints is not None:  # a joint goal: the arm there, translucent red, on the plan's last base pose
+        # (a manoeuvre's: the whole robot, bus included, at the commanded base attitude)
         ghost = MeshcatVisualizer(arm.model, None, visual_model)
         ghost.initViewer(viewer=vis)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # the robot above reported any problem with the meshes
             ghost.loadViewerModel(rootNodeName=f"{ROOT_NODE}/goal_configuration", visual_color=list(GOAL_GHOST_RGBA))
-        ghost.display(arm.configuration_with_base(plan.goal_joints, plan.base_position[-1], plan.base_orientation_xyzw[-1]))
+        ghost.display(arm.configuration_with_base(plan.goal_joints, *_goal_base_pose(arm, plan)))
 
     # End-effector path coloured by primitive, base origin path, goal.
     tolerance = POSITION_FRACTION * radius
@@ -465,7 +478,9 @@ def _legend_html(plan: Plan, info: SceneInfo) -> str:
         f"<br>end-effector path by primitive:{''.join(items)}"
         f'<br><span class="swatch" style="background: #e01010; height: 8px; width: 8px"></span>goal '
         f'<span class="swatch" style="background: #202020; height: 8px; width: 8px"></span>start'
-        + ('<br><span class="swatch" style="background: rgba(224,16,16,0.3)"></span>goal configuration (the joint goal)'
+        + ('<br><span class="swatch" style="background: rgba(224,16,16,0.3)"></span>'
+           + ("the commanded base attitude (manoeuvre), the arm at its end configuration" if plan.base_rpy is not None
+              else "goal configuration (the joint goal)")
            if plan.goal_joints is not None else "")
     )
 

@@ -36,8 +36,16 @@ from ..model import joint_error
 from .context import SearchContext
 from .optimal import _arm_key, cached, chain_for, colliding_pairs
 
+#: A closed manoeuvre no single loop makes is split into this many runs of one loop (1: not split):
+#: each run turns the base by the same ``R_cmd^(1/k)``, as it starts and ends at the same joints.
+SPLITS = (1, 2, 4)
+#: The clearance-held rounds start from circles run this many times.
+CLEARANCE_REPEATS = (2, 3)
 #: Points of ``s`` the joint step between samples is measured on.
 STEP_PROBES = 4096
+#: A loop that dips below ``planner.limit_margin`` between the NLP's limit points is solved again
+#: with the bounds moved in by its dip and this much more [rad].
+LIMIT_PAD = 1e-3
 
 
 @dataclass
@@ -104,69 +112,97 @@ def rotation_angle(R_a: np.ndarray, R_b: np.ndarray) -> float:
 
 def plan_manoeuvre(ctx: SearchContext, deadline: float | None = None) -> ManoeuvreOutcome:
     """Find and check the loop of a manoeuvre (module docstring)."""
-    problem, options = ctx.problem, ctx.options
-    arm, R_cmd = problem.arm, problem.base_rotation
+    problem = ctx.problem
+    R_cmd = problem.base_rotation
     phi0, phi1 = problem.start, problem.goal_joints
-    outcome = ManoeuvreOutcome(error=_end_error(ctx, phi0, np.eye(3)), margin=float(np.min(arm.limit_margin(phi0[None]))),
-                               joint_error=joint_error(phi0, phi1), rotation_error=rotation_angle(R_cmd, np.eye(3)))
+    outcome = ManoeuvreOutcome()
+    _stay(ctx, outcome)
     if outcome.rotation_error <= _rotation_target(ctx) and outcome.joint_error <= ctx.joint_target:
         outcome.reached = True  # already there: a stay
         return outcome
-    stages = outcome.stages
-    t0 = time.perf_counter()
     optimizer = loop_optimizer_for(ctx)
     rotation = pin.log3(R_cmd)
     theta = float(np.linalg.norm(rotation))
-    q_cmd = pin.Quaternion(R_cmd).coeffs()
+    if theta > 0:
+        first = optimizer.circle_guesses(optimizer.curvature(phi0), rotation, 1)
+        outcome.isoperimetric_arc = 2.0 * math.sqrt(math.pi * theta / first[0][2]) if first else None
+    why: list[str] = []
+    closed = joint_error(phi0, phi1) == 0.0
+    for repeat in SPLITS if closed and theta > 0 else (1,):
+        if _attempt(ctx, outcome, rotation / repeat, repeat, deadline, why):
+            outcome.reached, outcome.reason = True, ""
+            return outcome
+        if deadline is not None and time.perf_counter() > deadline:
+            why.append("the time limit was reached in the manoeuvre stage")
+            break
+    _stay(ctx, outcome)  # a loop that misses is not the plan: the arm stays
+    outcome.reason = "; then ".join(why)
+    return outcome
+
+
+def _stay(ctx: SearchContext, outcome: ManoeuvreOutcome) -> None:
+    """Set ``outcome`` to the plan that stays at the start (no path)."""
+    problem = ctx.problem
+    outcome.path, outcome.arc = None, 0.0
+    outcome.error, outcome.margin = _end_error(ctx, problem.start, np.eye(3)), float(np.min(problem.arm.limit_margin(problem.start[None])))
+    outcome.joint_error = joint_error(problem.start, problem.goal_joints)
+    outcome.rotation_error = rotation_angle(problem.base_rotation, np.eye(3))
+
+
+def _attempt(ctx: SearchContext, outcome: ManoeuvreOutcome, rotation: np.ndarray, repeat: int, deadline: float | None, why: list[str]) -> bool:
+    """Solve and check one loop turning the base by ``rotation`` (a rotation vector [rad]), the plan being it run
+    ``repeat`` times; True when it reaches (``outcome`` then holds it), else the reasons are added to ``why``."""
+    problem, options = ctx.problem, ctx.options
+    arm, phi0, phi1 = problem.arm, problem.start, problem.goal_joints
+    stages = outcome.stages
+    t0 = time.perf_counter()
+    optimizer = loop_optimizer_for(ctx)
+    theta = float(np.linalg.norm(rotation))
+    q_part = pin.Quaternion(pin.exp3(rotation)).coeffs()
     margin = options.limit_margin
     lower = np.where(np.isfinite(arm.lower), arm.lower + margin, -1e19)
     upper = np.where(np.isfinite(arm.upper), arm.upper - margin, 1e19)
-    line = [("line", np.zeros((2 * optimizer.K, arm.n)))] if outcome.joint_error > 0 else []
+    line = [("line", np.zeros((2 * optimizer.K, arm.n)))] if joint_error(phi0, phi1) > 0 else []
     F = optimizer.curvature(phi0) if theta > 0 else None
+    run = f" ({repeat} runs of a loop of {math.degrees(theta):.3g} deg)" if repeat > 1 else ""
 
-    def circles(repeat: int, count: int) -> list[tuple[str, np.ndarray]]:
-        return [(name, x) for name, x, _ in optimizer.circle_guesses(F, rotation, count, repeat)] if theta > 0 else []
+    def circles(times: int, count: int) -> list[tuple[str, np.ndarray]]:
+        return [(name, x) for name, x, _ in optimizer.circle_guesses(F, rotation, count, times)] if theta > 0 else []
 
-    if theta > 0:
-        first = optimizer.circle_guesses(F, rotation, 1)
-        outcome.isoperimetric_arc = 2.0 * math.sqrt(math.pi * theta / first[0][2]) if first else None
-    why: list[str] = []
     close: set[int] = set()
     # free loops first (the shortest, when clear); then, for the pairs they bring too close, the
-    # clearance held from circles run 2..K times (smaller, so they start clearer)
-    rounds = [(frozenset(), circles(1, 2) + line)] + [(None, circles(k, 1)) for k in range(2, optimizer.K + 1)]
-    for pairs, guesses in rounds:
-        held = frozenset(close) if pairs is None else pairs
-        if pairs is None and not (close and problem.avoids_collisions):
+    # clearance held from circles run 2 and 3 times (smaller, so they start clearer)
+    rounds = [(False, circles(1, 2) + line)] + [(True, circles(k, 1)) for k in CLEARANCE_REPEATS]
+    for clearance, guesses in rounds:
+        if clearance and not (close and problem.avoids_collisions):
             break
+        held = frozenset(close) if clearance else frozenset()
         nlp = loop_optimizer_for(ctx, held) if held else optimizer
         solved = []
         for name, guess in guesses:
             if deadline is not None and time.perf_counter() > deadline:
-                why.append("the time limit was reached in the manoeuvre stage")
                 break
-            solution = nlp.solve(phi0, phi1, q_cmd, guess, lower, upper, name + (", clearance held" if held else ""))
-            solved.append(solution)
-        stages["optimiser"] = time.perf_counter() - t0 - stages.get("realisation", 0.0)
+            solved.append(nlp.solve(phi0, phi1, q_part, guess, lower, upper, name + (", clearance held" if held else "")))
+        stages["optimiser"] = stages.get("optimiser", 0.0) + time.perf_counter() - t0
         converged = sorted((s for s in solved if s.success), key=lambda s: s.energy)
-        if not converged:
-            status = ", ".join(f"{s.guess}: {s.status} (rotation rows {s.residual:.3g})" for s in solved) or "no guess"
-            why.append(f"the manoeuvre optimiser did not converge ({status})")
+        if not converged and solved:
+            status = ", ".join(f"{s.guess}: {s.status} (rotation off by {s.residual:.3g} rad)" for s in solved)
+            why.append(f"the manoeuvre optimiser did not converge{run} ({status})")
         for solution in converged:
-            miss, pairs_close = _take(ctx, outcome, optimizer, solution)
+            miss, pairs_close = _take(ctx, outcome, optimizer, solution, repeat)
+            if miss is not None and outcome.margin < margin and not pairs_close:  # it grazed a limit between the held points
+                pad = margin - outcome.margin + LIMIT_PAD
+                t1 = time.perf_counter()
+                again = nlp.solve(phi0, phi1, q_part, solution.x, lower + pad, upper - pad, f"{solution.guess}, limits padded")
+                stages["optimiser"] += time.perf_counter() - t1
+                if again.success:
+                    miss, pairs_close = _take(ctx, outcome, optimizer, again, repeat)
             if miss is None:
-                outcome.reached, outcome.reason = True, ""
-                return outcome
-            why.append(miss)
+                return True
+            why.append(miss + run)
             close |= pairs_close
-        if why and why[-1].startswith("the time limit"):
-            break
-    if not outcome.reached and outcome.path is not None:  # a loop that misses is not the plan: the arm stays
-        outcome.path, outcome.arc = None, 0.0
-        outcome.error, outcome.margin = _end_error(ctx, phi0, np.eye(3)), float(np.min(arm.limit_margin(phi0[None])))
-        outcome.joint_error, outcome.rotation_error = joint_error(phi0, phi1), rotation_angle(R_cmd, np.eye(3))
-    outcome.reason = "; then ".join(why)
-    return outcome
+        t0 = time.perf_counter()
+    return False
 
 
 def _rotation_target(ctx: SearchContext) -> float:
@@ -181,8 +217,10 @@ def _end_error(ctx: SearchContext, phi: np.ndarray, R: np.ndarray) -> float:
     return float(np.linalg.norm(ee - ctx.problem.goal))
 
 
-def _take(ctx: SearchContext, outcome: ManoeuvreOutcome, optimizer, solution) -> tuple[str | None, set]:
-    """Sample ``solution`` into ``outcome`` (module docstring, steps 3-4): why it misses (None if not) and the pairs too close."""
+def _take(ctx: SearchContext, outcome: ManoeuvreOutcome, optimizer, solution, repeat: int = 1) -> tuple[str | None, set]:
+    """Sample ``solution`` run ``repeat`` times into ``outcome`` (module docstring, steps 3-4): why it misses
+    (None if not) and the pairs too close. Run ``r`` of a closed loop turns the base on from where run
+    ``r - 1`` left it: ``R(t) = H^r R_loop(s)``, ``H`` the loop's holonomy."""
     from ..optimal.realise import JointPath
 
     t0 = time.perf_counter()
@@ -195,15 +233,25 @@ def _take(ctx: SearchContext, outcome: ManoeuvreOutcome, optimizer, solution) ->
     count = max(64, math.ceil(steps.max() * STEP_PROBES / problem.task.rollout.sample_spacing))
     s = np.linspace(0.0, 1.0, count + 1)
     joints, slopes = optimizer.path(x, phi0, delta, s)
-    orientations = optimizer.orientations(x, phi0, delta, s)
+    loop = optimizer.orientations(x, phi0, delta, s)
+    holonomy = pin.Quaternion(loop[-1])
+    runs, turned = [loop], pin.Quaternion.Identity()
+    for _ in range(repeat - 1):
+        turned = turned * holonomy
+        runs.append(np.array([(turned * pin.Quaternion(q)).coeffs() for q in loop[1:]]))
+    orientations = np.concatenate(runs)
+    time_all = np.concatenate([s * arc] + [(r + s[1:]) * arc for r in range(1, repeat)])
+    joints_all = np.concatenate([joints] + [joints[1:]] * (repeat - 1))
+    rates_all = np.concatenate([slopes] + [slopes[1:]] * (repeat - 1)) / arc
     R_end = pin.Quaternion(orientations[-1]).matrix()
-    outcome.path = JointPath(time=s * arc, joints=joints, rates=slopes / arc, orientations=orientations)
-    outcome.arc, outcome.continuous_arc = arc, arc
+    outcome.path = JointPath(time=time_all, joints=joints_all, rates=rates_all, orientations=orientations)
+    outcome.arc = outcome.continuous_arc = repeat * arc
     outcome.rotation_error = rotation_angle(problem.base_rotation, R_end)
     outcome.error, outcome.joint_error = _end_error(ctx, joints[-1], R_end), joint_error(joints[-1], problem.goal_joints)
     outcome.margin = float(np.min(arm.limit_margin(joints)))
     outcome.closure = {"rotation_error": outcome.rotation_error, "guess": solution.guess, "ipopt_status": solution.status,
-                       "energy": solution.energy, **({"isoperimetric_arc": outcome.isoperimetric_arc} if outcome.isoperimetric_arc else {})}
+                       "energy": solution.energy, "runs": repeat,
+                       **({"isoperimetric_arc": outcome.isoperimetric_arc} if outcome.isoperimetric_arc else {})}
     close = colliding_pairs(problem, joints) if problem.avoids_collisions else set()
     outcome.stages["realisation"] = outcome.stages.get("realisation", 0.0) + (time.perf_counter() - t0)
     if outcome.rotation_error > _rotation_target(ctx):
