@@ -47,6 +47,7 @@ from .search.manoeuvre import ManoeuvreOutcome, plan_manoeuvre
 from .search.neighbourhood import neighbours
 from .search.optimal import OptimalOutcome, plan_optimal
 from .search.polish import polish
+from .search.pose import pose_joint_problem
 from .search.steer import NO_WAYPOINT, Steering, arc_of
 from .task import PlanningTask
 
@@ -249,10 +250,19 @@ def plan(
         raise OptionError("planner.kind", 'a continuous plan cannot be timed under limits (planner.time_scaling = "limits" times primitive segments)')
     ctx = SearchContext(problem, options, Ledger(options.max_evaluations), progress)
     deadline = None if options.max_time is None else ctx.start_time + options.max_time
-    if manoeuvre:  # the base is to turn: one continuous loop, whatever planner.kind says (no primitive turns it)
-        return _continuous_result(ctx, plan_manoeuvre(ctx, deadline), mode="manoeuvre")
     c0 = tuple(problem.initial_primitives)
     x0 = np.clip(np.asarray(problem.initial_durations, dtype=float), 0.0, problem.max_duration)
+    if manoeuvre:  # the base is to turn: one continuous loop, whatever planner.kind says (no primitive turns it)
+        return _continuous_result(ctx, plan_manoeuvre(ctx, deadline), mode="manoeuvre")
+    if problem.goal_rotation is not None:  # a pose: the joint goal of the nearest configuration at it (search/pose.py)
+        joints, why, record = pose_joint_problem(problem, options.seed)
+        if joints is None:
+            ctx.evaluate(c0, x0)
+            missed = _result(ctx, None, c0, x0, stop="pose_unreachable", mode="continuous" if options.kind == "continuous" else "long")
+            return dataclasses.replace(missed, optimal_reason=why)
+        result = plan(joints, options=options.replace(max_time=None if deadline is None else max(deadline - time.perf_counter(), 1.0)),
+                      progress=progress)
+        return dataclasses.replace(result, closure={**result.closure, **record}, wall_time=ctx.elapsed)
     distance = float(np.linalg.norm(problem.goal - problem.rollout.com_world))
     if distance > reach_bound(problem.arm):
         # Provably out of reach from the fixed CoM: report the initial guess at once.
@@ -537,11 +547,16 @@ def explain(result: PlanResult, problem: Problem) -> str:
             f"the goal is {distance:.3f} m from the system's fixed centre of mass, farther than the arm can reach "
             f"({reach_bound(problem.arm):.3f} m)"
         )
+    if result.stop == "pose_unreachable":
+        return result.optimal_reason
     if result.mode in ("optimal", "continuous", "manoeuvre"):
         return f"{result.mode} stage: {result.optimal_reason or 'the realised path misses the goal'}"
     why = _explain_search(result, problem)
     if result.joint_error is not None:
-        why += f"; largest joint error {result.joint_error:.3g} rad (goal.joint_tolerance {problem.task.goal.joint_tolerance:g} rad)"
+        if "pose_joint_tolerance" in result.closure:  # a pose goal, planned as the joints of a configuration at it
+            why += f"; largest joint error to the pose's configuration {result.joint_error:.3g} rad (tolerance {result.closure['pose_joint_tolerance']:.3g} rad)"
+        else:
+            why += f"; largest joint error {result.joint_error:.3g} rad (goal.joint_tolerance {problem.task.goal.joint_tolerance:g} rad)"
     return f"{why}; optimal stage: {result.optimal_reason}" if result.optimal_reason else why
 
 

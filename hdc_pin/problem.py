@@ -37,7 +37,7 @@ from .rollout import RolloutBackend, Segment, Trajectory, make_rollout
 from .rollout.base import SMOOTH_PEAK_RATE
 from .rollout.fidelity import fast_options
 from .scenario import load_task
-from .task import PlanningTask
+from .task import PlanningTask, rpy_quaternion
 from .timing.limits import acceleration_limits, require_velocity_limits
 
 #: Largest joint motion one segment may make [rad]: ``planner.max_duration`` times the
@@ -209,6 +209,8 @@ class Problem:
         self.rollout: RolloutBackend = make_rollout(arm, self.start, rollout)
         self._fast_rollouts: dict[float, RolloutBackend] = {}  # by goal tolerance; shared by with_goal copies
         self.base_rotation = self._base_rotation(task, arm)
+        #: Of a pose goal: the end-effector frame's goal orientation (3, 3), world frame; else None.
+        self.goal_rotation = None if task.goal.orientation_xyzw is None else pin.Quaternion(np.array(task.goal.orientation_xyzw)).matrix()
         self.goal_joints = self._goal_joints(task)
         self.goal = self._goal_position(task)
         self.tolerance = task.goal.tolerance
@@ -244,22 +246,28 @@ class Problem:
 
     @classmethod
     def from_scenario(cls, path: str | Path, target: Sequence[float] | None = None, target_joints: Sequence[float] | None = None,
-                      base_rpy: Sequence[float] | None = None) -> Problem:
+                      base_rpy: Sequence[float] | None = None, target_rpy: Sequence[float] | None = None) -> Problem:
         """Load a scenario file (optionally replacing its goal by ``target`` [m], by the joint goal
         ``target_joints`` [rad], or by the manoeuvre ``base_rpy`` [rad], ending at ``target_joints``
-        if given) and build the problem."""
+        if given) and build the problem. ``target_rpy`` [rad] makes the goal a pose: the end-effector
+        frame's orientation at ``target`` (or at the scenario's point)."""
         task = load_task(path)
+        if target_rpy is not None:
+            point = target if target is not None else cls(task).goal
+            return cls(task.with_goal(point, key="--target" if target is not None else "goal", orientation_xyzw=rpy_quaternion(target_rpy, "--target-rpy")))
         if base_rpy is not None:
             return cls(task.with_base_goal(base_rpy, target_joints))
         if target_joints is not None:
             return cls(task.with_joint_goal(target_joints))
         return cls(task if target is None else task.with_goal(target))
 
-    def with_goal(self, goal: Sequence[float]) -> Problem:
-        """The problem of another goal position (world frame [m]), sharing model, geometry and rollout."""
+    def with_goal(self, goal: Sequence[float], orientation_xyzw: Sequence[float] | None = None) -> Problem:
+        """The problem of another goal position (world frame [m]), with ``orientation_xyzw`` a pose goal,
+        sharing model, geometry and rollout."""
         other = copy.copy(self)
-        other.task = self.task.with_goal(goal, key="goal")
+        other.task = self.task.with_goal(goal, key="goal", orientation_xyzw=orientation_xyzw)
         other.goal_joints = None
+        other.goal_rotation = None if orientation_xyzw is None else pin.Quaternion(np.array(other.task.goal.orientation_xyzw)).matrix()
         other.goal = other._goal_position(other.task)
         return other
 
@@ -268,6 +276,7 @@ class Problem:
         rollout; checked as :attr:`goal_joints` (``key`` names it in the error)."""
         other = copy.copy(self)
         other.task = self.task.with_joint_goal(joints, key=key)
+        other.goal_rotation = None
         other.goal_joints = other._goal_joints(other.task)
         other.goal = other._goal_position(other.task)
         return other

@@ -28,7 +28,7 @@ from .options import (
     planner_table_keys,
 )
 from .robot import Bus, RobotSpec
-from .task import Goal, PlanningTask
+from .task import Goal, PlanningTask, rpy_quaternion
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -38,7 +38,8 @@ else:  # pragma: no cover - Python 3.10
 _KEYS = {
     "robot": {"urdf", "arm", "base", "end_effector", "controlled_axes", "joints", "joint_limits_deg", "srdf", "max_acceleration"},
     "start": {"joints_deg", "joints"},
-    "goal": {"position", "offset", "tolerance", "joints", "joint_tolerance", "base_rpy", "base_tolerance"},
+    "goal": {"position", "offset", "tolerance", "joints", "joint_tolerance", "base_rpy", "base_tolerance", "rpy", "quaternion_xyzw",
+             "orientation_tolerance"},
     "planner": planner_table_keys(),
 }
 _BASE_KEYS = {"mass", "size", "inertia", "mount_xyz", "mount_rpy"}
@@ -160,6 +161,11 @@ def _parse(path: Path, doc: dict) -> PlanningTask:
         raise ScenarioError("goal.joint_tolerance", "is the tolerance of a joints goal: give goal.joints")
     if "base_tolerance" in goal and "base_rpy" not in goal:
         raise ScenarioError("goal.base_tolerance", "is the tolerance of a manoeuvre: give goal.base_rpy")
+    if "rpy" in goal and "quaternion_xyzw" in goal:
+        raise ScenarioError("goal.rpy", "give rpy or quaternion_xyzw, not both")
+    if "orientation_tolerance" in goal and not ("rpy" in goal or "quaternion_xyzw" in goal):
+        raise ScenarioError("goal.orientation_tolerance", "is the tolerance of a pose goal: give goal.rpy or goal.quaternion_xyzw")
+    orientation = rpy_quaternion(goal["rpy"]) if "rpy" in goal else goal.get("quaternion_xyzw")
     return PlanningTask(
         robot=_parse_robot(path.parent, robot),
         goal=Goal(
@@ -170,6 +176,8 @@ def _parse(path: Path, doc: dict) -> PlanningTask:
             joint_tolerance=goal.get("joint_tolerance", Goal.__dataclass_fields__["joint_tolerance"].default),
             base_rpy=goal.get("base_rpy"),
             base_tolerance=goal.get("base_tolerance", Goal.__dataclass_fields__["base_tolerance"].default),
+            orientation_xyzw=orientation,
+            orientation_tolerance=goal.get("orientation_tolerance", Goal.__dataclass_fields__["orientation_tolerance"].default),
         ),
         start=start_joints,
         space=SearchSpace.from_table(planner),

@@ -26,6 +26,13 @@ from .options import CollisionOptions, PlannerOptions, RolloutOptions, SearchSpa
 from .robot import RobotSpec
 
 
+def rpy_quaternion(rpy: Sequence[float], key: str = "goal.rpy") -> tuple[float, float, float, float]:
+    """The unit quaternion (x, y, z, w) of roll-pitch-yaw ``rpy`` [rad] as in URDF: ``R = Rz(yaw) Ry(pitch) Rx(roll)``."""
+    roll, pitch, yaw = (0.5 * v for v in check_vector(key, list(rpy), 3))
+    cr, sr, cp, sp, cy, sy = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch), math.cos(yaw), math.sin(yaw)
+    return (sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy, cr * cp * cy + sr * sp * sy)
+
+
 @dataclass(frozen=True)
 class Goal:
     """Where the arm is to go: give exactly one of ``position``, ``offset`` and ``joints``.
@@ -43,6 +50,11 @@ class Goal:
             (None: back at the start), not a goal of its own.
         base_tolerance: Of a manoeuvre: largest angle between the base's final and commanded
             orientations that counts as reached [rad].
+        orientation_xyzw: A pose goal: with ``position`` or ``offset``, the end-effector frame's
+            orientation in the world frame (the base frame at the start) as a unit quaternion
+            (x, y, z, w); :func:`rpy_quaternion` converts roll-pitch-yaw.
+        orientation_tolerance: Of a pose goal: largest angle between the end-effector frame's
+            final and goal orientations that counts as reached [rad].
     """
 
     position: tuple[float, float, float] | None = None
@@ -52,6 +64,8 @@ class Goal:
     joint_tolerance: float = 0.001
     base_rpy: tuple[float, float, float] | None = None
     base_tolerance: float = 1e-4
+    orientation_xyzw: tuple[float, float, float, float] | None = None
+    orientation_tolerance: float = 1e-3
 
     def __post_init__(self) -> None:
         if self.base_rpy is not None:
@@ -70,10 +84,21 @@ class Goal:
         object.__setattr__(self, "tolerance", check_number("goal.tolerance", self.tolerance, positive=True))
         object.__setattr__(self, "joint_tolerance", check_number("goal.joint_tolerance", self.joint_tolerance, positive=True))
         object.__setattr__(self, "base_tolerance", check_number("goal.base_tolerance", self.base_tolerance, positive=True))
+        object.__setattr__(self, "orientation_tolerance", check_number("goal.orientation_tolerance", self.orientation_tolerance, positive=True))
+        if self.orientation_xyzw is not None:
+            if self.position is None and self.offset is None:
+                raise ScenarioError("goal.orientation", "a pose goal needs an end-effector point too: give goal.position or goal.offset")
+            q = tuple(check_vector("goal.quaternion_xyzw", self.orientation_xyzw, 4))
+            norm = math.sqrt(sum(v * v for v in q))
+            if abs(norm - 1.0) > 1e-6:
+                raise ScenarioError("goal.quaternion_xyzw", f"is not a unit quaternion (norm {norm:.9g})")
+            object.__setattr__(self, "orientation_xyzw", tuple(v / norm for v in q))
 
     @property
     def kind(self) -> str:
-        """``"base"`` for a manoeuvre, ``"joints"`` for a joint-configuration goal, else ``"position"`` (an end-effector point)."""
+        """``"pose"`` for an end-effector pose, ``"base"`` for a manoeuvre, ``"joints"`` for a joint-configuration goal, else ``"position"`` (an end-effector point)."""
+        if self.orientation_xyzw is not None:
+            return "pose"
         return "base" if self.base_rpy is not None else "joints" if self.joints is not None else "position"
 
 
@@ -126,9 +151,12 @@ class PlanningTask:
                     base_tolerance=self.goal.base_tolerance)
         return replace(self, goal=goal, goal_key="--target-joints" if joints is not None else self.goal_key)
 
-    def with_goal(self, position: Sequence[float], key: str = "--target") -> PlanningTask:
-        """The same task with the goal at ``position`` (world frame [m]); the tolerance is kept."""
-        goal = Goal(position=tuple(check_vector(key, list(position), 3)), tolerance=self.goal.tolerance)
+    def with_goal(self, position: Sequence[float], key: str = "--target", orientation_xyzw: Sequence[float] | None = None) -> PlanningTask:
+        """The same task with the goal at ``position`` (world frame [m]), and with ``orientation_xyzw``
+        a pose goal (:attr:`Goal.orientation_xyzw`); the tolerances are kept."""
+        goal = Goal(position=tuple(check_vector(key, list(position), 3)), tolerance=self.goal.tolerance,
+                    orientation_xyzw=None if orientation_xyzw is None else tuple(orientation_xyzw),
+                    orientation_tolerance=self.goal.orientation_tolerance)
         return replace(self, goal=goal)
 
     def replace(self, **changes) -> PlanningTask:

@@ -43,7 +43,8 @@ import pinocchio as pin
 
 from .collision import CollisionChecker
 from .exceptions import HdcPinError, PlanFileError
-from .model import FloatingArm, joint_error
+from .goal_measures import goal_measures
+from .model import FloatingArm
 from .momentum import solve_base_twist
 from .options import MAX_TRAJECTORY_SAMPLES
 from .planfile.format import Plan
@@ -288,6 +289,8 @@ def replay_plan(plan: Plan, substeps: int = 1, collision_checks: int | None = No
             base_position[i] = q[:3]
             com_drift[i] = np.linalg.norm(pin.centerOfMass(model, data, q) - com0)
             ee[i] = pin.updateFramePlacement(model, data, arm.ee_frame_id).translation
+        finite = motion.finite_samples == N
+        ee_rotation = data.oMf[arm.ee_frame_id].rotation.copy() if finite else None
 
         clearance = _clearance_along(arm, plan, max_checks=collision_checks)
         deviation = np.linalg.norm(attitude_log, axis=1)
@@ -314,19 +317,9 @@ def replay_plan(plan: Plan, substeps: int = 1, collision_checks: int | None = No
             "goal_reached": error_to_goal <= plan.tolerance,
             "goal_kind": plan.goal_kind,
         }
-        if plan.goal_joints is not None:  # a joint goal: the end's joints against it, and the end effector's point
-            error_to_joints = joint_error(phi[-1], plan.goal_joints)
-            report.update(joint_error_to_goal=error_to_joints, joint_tolerance=plan.joint_tolerance)
-            report["goal_reached"] = report["goal_reached"] and error_to_joints <= plan.joint_tolerance
-        if plan.base_rpy is not None and motion.finite_samples == N:  # the base's final orientation against the commanded one
-            R_end = pin.XYZQUATToSE3(motion.base_q[-1]).rotation
-            rotation_error = float(np.linalg.norm(pin.log3(plan.base_rotation.T @ R_end)))
-            report.update(base_rotation_final=pin.log3(R_end).tolist(), base_rpy_final=pin.rpy.matrixToRpy(R_end).tolist(),
-                          base_rotation_error=rotation_error, base_tolerance=plan.base_tolerance)
-            report["goal_reached"] = report["goal_reached"] and rotation_error <= plan.base_tolerance
-        elif plan.base_rpy is not None:
-            report.update(base_rotation_final=None, base_rpy_final=None, base_rotation_error=math.nan, base_tolerance=plan.base_tolerance)
-            report["goal_reached"] = False
+        measures, within = goal_measures(plan, phi[-1], pin.XYZQUATToSE3(motion.base_q[-1]).rotation if finite else None, ee_rotation)
+        report.update(measures)  # the joints, base or pose the goal asks for too (hdc_pin.goal_measures)
+        report["goal_reached"] = report["goal_reached"] and within
     report.update(clearance)
     report.update(rate_limit_report(plan, arm))
     report["record_mismatches"] = record_mismatches(plan, arm, report)
@@ -520,6 +513,8 @@ def _record_figure_mismatches(plan: Plan, report: dict, tol: float) -> list[str]
     checked = [("position_error", report["end_effector_error_to_goal"], tol), ("joint_limit_violation", report["joint_limit_violation"], 1e-9)]
     if "joint_error_to_goal" in report:
         checked.append(("joint_error", report["joint_error_to_goal"], 1e-9))
+    if "orientation_error_to_goal" in report:
+        checked.append(("orientation_error", report["orientation_error_to_goal"], 1e-9))
     if "base_rotation_error" in report:  # a manoeuvre: its recorded orientation error, and reached only within the tolerance
         checked.append(("rotation_error", report["base_rotation_error"], 1e-9))
         if result.get("status") == "reached" and not report["base_rotation_error"] <= plan.base_tolerance:

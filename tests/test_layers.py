@@ -29,6 +29,7 @@ LAYERS = (
     ("timing", "timing.limits"),
     ("robot", "task", "scenario"),
     ("planfile", "planfile.format", "planfile.read"),
+    ("goal_measures",),
     ("verify", "timing.retime", "timing.interpolation"),
     ("planfile.document", "planfile.retimed", "timing.export"),
     ("problem",),

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 
 from ..planfile.write import write_plan
 from ..planner import plan
@@ -100,8 +101,9 @@ def random_configuration_targets(problem: Problem, count: int, spread: float = 0
     return [problem.rollout.ee_and_base_in_world(phi)[0] for phi in random_configurations(problem, count, spread, seed, tries)]
 
 
-#: The goal kinds of ``bench planner --configs --goal-kind``: the configuration's end-effector point, or the configuration itself.
-GOAL_KINDS = ("position", "joints")
+#: The goal kinds of ``bench planner --configs --goal-kind``: the configuration's end-effector point,
+#: the configuration itself, or its end-effector pose (point and frame orientation).
+GOAL_KINDS = ("position", "joints", "pose")
 
 
 def extra_arm_problems() -> list[tuple[str, Problem]]:
@@ -129,7 +131,8 @@ def bench_configs(
     """Plan ``count`` random-configuration targets per arm with each arm's planner options (``budget``
     and ``changes`` replacing fields), verify each plan. ``goal_kind = "joints"``: the configurations
     themselves are the goals (joint goals, ``goal.joint_tolerance`` of the arm's task), a row then also
-    has ``joint_error`` (verify's, [rad])."""
+    has ``joint_error`` (verify's, [rad]); ``"pose"``: their end-effector poses (``goal.orientation_tolerance``),
+    a row then also has ``orientation_error`` (verify's, [rad])."""
     if goal_kind not in GOAL_KINDS:
         raise ValueError(f"goal_kind must be one of {GOAL_KINDS}, got {goal_kind!r}")
     rows = []
@@ -142,6 +145,8 @@ def bench_configs(
                 target = problem.rollout.ee_and_base_in_world(phi)[0]
                 if goal_kind == "joints":
                     goal = problem.with_joint_goal(phi.tolist())
+                elif goal_kind == "pose":
+                    goal = problem.with_goal(target, orientation_xyzw=_frame_quaternion(problem, phi))
                 else:
                     goal = problem.with_goal(target)
                 result = plan(goal, seed=seed, options=options)
@@ -154,6 +159,7 @@ def bench_configs(
                     "continuous_arc": continuous_arc(result, goal, options),
                     "stages": dict(result.stages),
                     **({"joint_error": report.get("joint_error_to_goal")} if goal_kind == "joints" else {}),
+                    **({"orientation_error": report.get("orientation_error_to_goal")} if goal_kind == "pose" else {}),
                 }
                 if not math.isfinite(row["error"]):
                     row["error"] = None
@@ -161,6 +167,14 @@ def bench_configs(
                 if progress:
                     progress(row)
     return rows
+
+
+def _frame_quaternion(problem: Problem, phi: np.ndarray) -> tuple[float, float, float, float]:
+    """The end-effector frame's orientation at ``phi`` (the attitude held: the base frame's), unit quaternion xyzw."""
+    arm = problem.arm
+    data = arm.create_data()
+    pin.framesForwardKinematics(arm.model, data, arm.configuration(phi))
+    return tuple(float(v) for v in pin.Quaternion(data.oMf[arm.ee_frame_id].rotation).coeffs())
 
 
 def summarize_configs(rows: list[dict]) -> list[dict]:

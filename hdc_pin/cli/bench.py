@@ -48,9 +48,9 @@ def add_parsers(bench) -> None:
     b.add_argument("--extra-arms", action="store_true", help="--configs: add example-robot-data arms no scenario names")
     b.add_argument(
         "--goal-kind",
-        choices=("position", "joints", "base"),
+        choices=("position", "joints", "pose", "base"),
         help="--configs: the configurations' end-effector points (position, the default) or the configurations themselves "
-        "(joints) as goals; base (no --configs): attitude manoeuvres of --angles about every axis each arm turns "
+        "(joints) or their end-effector poses (pose) as goals; base (no --configs): attitude manoeuvres of --angles about every axis each arm turns "
         "(default arms: the paper's planar arm, the UR5 and the Panda)",
     )
     b.add_argument("--angles", default="5,15,30", help="--goal-kind base: comma-separated commanded angles [deg]")

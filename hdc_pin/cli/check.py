@@ -25,6 +25,7 @@ def add_parsers(sub) -> None:
     p.add_argument("--max-attitude-deviation", type=float, help="exit 1 if the attitude deviation exceeds this [rad]")
     p.add_argument("--max-position-error", type=float, help="exit 1 if the end effector misses the goal by more [m]")
     p.add_argument("--max-joint-error", type=float, help="of a joint goal: exit 1 if any joint ends farther from it [rad]")
+    p.add_argument("--max-orientation-error", type=float, help="of a pose goal: exit 1 if the end-effector frame ends farther from its orientation [rad]")
     p.add_argument("--max-rotation-error", type=float, help="of a manoeuvre: exit 1 if the base ends farther from the commanded orientation [rad]")
     p.add_argument(
         "--min-clearance",
@@ -84,6 +85,7 @@ def run_verify(args: argparse.Namespace) -> int:
     check_threshold("--max-position-error", args.max_position_error)
     check_threshold("--max-joint-error", args.max_joint_error)
     check_threshold("--max-rotation-error", args.max_rotation_error)
+    check_threshold("--max-orientation-error", args.max_orientation_error)
     if args.min_clearance is not None and not (math.isfinite(args.min_clearance) and args.min_clearance <= COLLISION_RESOLUTION):
         raise ScenarioError("--min-clearance", f"must be finite and <= {COLLISION_RESOLUTION} m, got {args.min_clearance}")
     if args.interpolation is None and (args.rate is not None or args.point_spacing is not None):
@@ -91,6 +93,8 @@ def run_verify(args: argparse.Namespace) -> int:
     plan = load_plan(args.plan)
     if args.max_joint_error is not None and plan.goal_joints is None:
         raise ScenarioError("--max-joint-error", f"the plan's goal is an end-effector point, not joints ({args.plan})")
+    if args.max_orientation_error is not None and plan.goal_orientation_xyzw is None:
+        raise ScenarioError("--max-orientation-error", f"the plan's goal is not a pose (goal.kind is {plan.goal_kind!r}, {args.plan})")
     if args.max_rotation_error is not None and plan.base_rpy is None:
         raise ScenarioError("--max-rotation-error", f"the plan is not a manoeuvre (goal.kind is {plan.goal_kind!r}, {args.plan})")
     controller = None
@@ -119,6 +123,7 @@ def run_verify(args: argparse.Namespace) -> int:
         or exceeds(report["end_effector_error_to_goal"], args.max_position_error)
         or exceeds(report.get("joint_error_to_goal"), args.max_joint_error)
         or exceeds(report.get("base_rotation_error"), args.max_rotation_error)
+        or exceeds(report.get("orientation_error_to_goal"), args.max_orientation_error)
         or (args.min_clearance is not None and closest is not None and not closest >= args.min_clearance)
         or (not report["rate_limits_held"] and (report["rate_limits_claimed"] or args.check_rate_limits))
     )

@@ -23,6 +23,11 @@ def add_parsers(sub) -> None:
         "when the first is negative)",
     )
     p.add_argument(
+        "--target-rpy",
+        help="R,P,Y: a pose goal: the end-effector frame's orientation in the world frame at the goal point (--target or "
+        "the scenario's), roll-pitch-yaw [rad], R = Rz(Y) Ry(P) Rx(R)",
+    )
+    p.add_argument(
         "--base-rpy",
         help="R,P,Y: an attitude manoeuvre instead: turn the base to this orientation relative to its start (rad, "
         "R = Rz(Y) Ry(P) Rx(R)) by arm motion alone, the arm back at its start (or at --target-joints)",
@@ -75,7 +80,10 @@ def run_plan(args: argparse.Namespace) -> int:
     target = parse_target(args.target) if args.target else None
     joints = parse_numbers("--target-joints", args.target_joints, "Q1,Q2,... in radians") if args.target_joints else None
     base_rpy = parse_numbers("--base-rpy", args.base_rpy, "R,P,Y in radians", counts=(3,)) if args.base_rpy else None
-    problem = Problem.from_scenario(args.scenario, target=target, target_joints=joints, base_rpy=base_rpy)
+    target_rpy = parse_numbers("--target-rpy", args.target_rpy, "R,P,Y in radians", counts=(3,)) if args.target_rpy else None
+    if target_rpy is not None and (joints is not None or base_rpy is not None):
+        raise ScenarioError("--target-rpy", "a pose goal is a point and an orientation: not with --target-joints or --base-rpy")
+    problem = Problem.from_scenario(args.scenario, target=target, target_joints=joints, base_rpy=base_rpy, target_rpy=target_rpy)
     options = problem.task.planner
     if args.mode is not None:
         options = options.replace(mode=args.mode)
@@ -106,6 +114,9 @@ def run_plan(args: argparse.Namespace) -> int:
             f"{figure(doc['result']['attitude_deviation_max'])} rad, {result.evaluations} evaluations, "
             f"{result.wall_time:.2f} s (stop: {result.stop})"
         )
+        if "orientation_error" in doc["result"]:
+            print(f"pose goal: orientation error (replay) {figure(doc['result']['orientation_error'])} rad "
+                  f"(tolerance {problem.task.goal.orientation_tolerance:g} rad)")
         if "rotation_error" in doc["result"]:
             print(f"manoeuvre: base orientation error (replay) {figure(doc['result']['rotation_error'])} rad "
                   f"(tolerance {problem.task.goal.base_tolerance:g} rad), the arm ends {doc['result']['joint_error']:.3g} rad from its end configuration")

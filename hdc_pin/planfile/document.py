@@ -113,6 +113,9 @@ def measured_result(
     if goal_joints is not None:
         joints["joint_error"] = joint_error(trajectory.joints[-1], goal_joints)
         reached = reached and joints["joint_error"] <= joint_tolerance
+    if "orientation_error_to_goal" in report:  # a pose goal: the end-effector frame's final orientation
+        joints["orientation_error"] = angle = report["orientation_error_to_goal"]
+        reached = reached and angle is not None and angle <= report["orientation_tolerance"]
     if "base_rotation_error" in report:  # a manoeuvre: the replay's final base orientation against the commanded one
         joints["rotation_error"] = rotation = report["base_rotation_error"]
         reached = reached and rotation is not None and rotation <= report["base_tolerance"]

@@ -63,6 +63,9 @@ class Plan:
         base_rpy: (3,) of a manoeuvre (``goal.kind = "base"``): the commanded base orientation
             relative to the start, roll-pitch-yaw [rad], else None.
         base_tolerance: Of a manoeuvre: largest final base orientation error that counts as reached [rad].
+        goal_orientation_xyzw: (4,) of a pose goal (``goal.kind = "pose"``): the end-effector frame's
+            goal orientation, world frame, unit quaternion (x, y, z, w), else None.
+        orientation_tolerance: Of a pose goal: largest final orientation error that counts as reached [rad].
     """
 
     path: Path
@@ -91,10 +94,14 @@ class Plan:
     joint_tolerance: float | None = None
     base_rpy: np.ndarray | None = None
     base_tolerance: float | None = None
+    goal_orientation_xyzw: np.ndarray | None = None
+    orientation_tolerance: float | None = None
 
     @property
     def goal_kind(self) -> str:
-        """``"base"`` (a manoeuvre), ``"joints"`` (a joint-configuration goal) or ``"position"`` (an end-effector point)."""
+        """``"pose"``, ``"base"`` (a manoeuvre), ``"joints"`` (a joint-configuration goal) or ``"position"`` (an end-effector point)."""
+        if self.goal_orientation_xyzw is not None:
+            return "pose"
         return "base" if self.base_rpy is not None else "joints" if self.goal_joints is not None else "position"
 
     @property
@@ -386,6 +393,7 @@ def parse_plan(doc: Any, path: str | Path) -> Plan:
         raise PlanFileError(path, f"goal.tolerance must be a finite number > 0, got {tolerance!r}")
     goal_joints, joint_tolerance = _joint_goal(doc, n, path)
     base_rpy, base_tolerance = _base_goal(doc, path)
+    orientation, orientation_tolerance = _pose_goal(doc, path)
     if base_rpy is None and np.any(np.abs(quaternions[:, :3]) > 1e-9):
         raise PlanFileError(path, "trajectory.base_orientation_xyzw turns the base, but the goal is not a manoeuvre (goal.kind = \"base\")")
     return Plan(
@@ -417,12 +425,14 @@ def parse_plan(doc: Any, path: str | Path) -> Plan:
         joint_tolerance=joint_tolerance,
         base_rpy=base_rpy,
         base_tolerance=base_tolerance,
+        goal_orientation_xyzw=orientation,
+        orientation_tolerance=orientation_tolerance,
     )
 
 
 #: ``goal.kind``: an end-effector point (absent in files written before joint goals), a joint
 #: configuration, or a manoeuvre (the base turned; ``goal.joints`` its end configuration).
-GOAL_KINDS = ("position", "joints", "base")
+GOAL_KINDS = ("position", "joints", "base", "pose")
 
 
 def add_joint_goal(doc: dict, goal_joints: np.ndarray | None, joint_tolerance: float | None) -> None:
@@ -434,6 +444,24 @@ def add_joint_goal(doc: dict, goal_joints: np.ndarray | None, joint_tolerance: f
 def add_base_goal(doc: dict, base_rpy: tuple[float, float, float], base_tolerance: float) -> None:
     """Record a manoeuvre in a plan document's ``goal`` block (after :func:`add_joint_goal`, which gave its end joints)."""
     doc["goal"].update(kind="base", base_rpy=[float(v) for v in base_rpy], base_tolerance=float(base_tolerance))
+
+
+def add_pose_goal(doc: dict, orientation_xyzw: Sequence[float], orientation_tolerance: float) -> None:
+    """Record a pose goal in a plan document's ``goal`` block (its point is ``goal.position``)."""
+    doc["goal"].update(kind="pose", orientation_xyzw=[float(v) for v in orientation_xyzw], orientation_tolerance=float(orientation_tolerance))
+
+
+def _pose_goal(doc: dict, path: Path) -> tuple[np.ndarray | None, float | None]:
+    """``goal.orientation_xyzw`` (4,) and ``goal.orientation_tolerance`` [rad] of a pose goal, or (None, None)."""
+    if doc["goal"].get("kind", "position") != "pose":
+        return None, None
+    tolerance = _get(doc, "goal.orientation_tolerance", (int, float), path)
+    if isinstance(tolerance, bool) or not (math.isfinite(tolerance) and tolerance > 0):
+        raise PlanFileError(path, f"goal.orientation_tolerance must be a finite number > 0, got {tolerance!r}")
+    q = _array(doc, "goal.orientation_xyzw", (4,), path)
+    if abs(float(np.linalg.norm(q)) - 1.0) > 1e-6:
+        raise PlanFileError(path, "goal.orientation_xyzw is not a unit quaternion")
+    return q, float(tolerance)
 
 
 def _base_goal(doc: dict, path: Path) -> tuple[np.ndarray | None, float | None]:
@@ -451,7 +479,7 @@ def _joint_goal(doc: dict, n: int, path: Path) -> tuple[np.ndarray | None, float
     kind = doc["goal"].get("kind", "position")
     if kind not in GOAL_KINDS:
         raise PlanFileError(path, f"goal.kind must be one of {', '.join(map(repr, GOAL_KINDS))}, got {kind!r}")
-    if kind == "position":
+    if kind in ("position", "pose"):  # a pose goal has no joints of its own
         return None, None
     tolerance = _get(doc, "goal.joint_tolerance", (int, float), path)
     if isinstance(tolerance, bool) or not (math.isfinite(tolerance) and tolerance > 0):

@@ -24,7 +24,7 @@ from ..problem import Problem
 from ..rollout import Trajectory, resolve_backend
 from ..rollout.base import trajectory_from_samples
 from .document import arm_plan_document, fill_result
-from .format import add_base_goal, add_joint_goal, write_plan_document
+from .format import add_base_goal, add_joint_goal, add_pose_goal, write_plan_document
 
 if TYPE_CHECKING:
     from ..optimal.realise import JointPath
@@ -80,6 +80,8 @@ def plan_document(
     add_joint_goal(doc, problem.goal_joints, problem.task.goal.joint_tolerance)  # its position: where these joints put the end effector
     if problem.base_rotation is not None:  # a manoeuvre: the joints are its end configuration
         add_base_goal(doc, problem.task.goal.base_rpy, problem.task.goal.base_tolerance)
+    if problem.goal_rotation is not None:
+        add_pose_goal(doc, problem.task.goal.orientation_xyzw, problem.task.goal.orientation_tolerance)
     declared = getattr(problem, "declared_acceleration_limits", None)
     if declared is not None:  # the scenario's limits travel with the plan, for a later retime
         doc["robot"]["max_acceleration"] = [float(v) for v in declared]

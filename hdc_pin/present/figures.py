@@ -28,6 +28,9 @@
    replayed base rotation ``log3 R(t)`` per world axis [deg] against time, with
    the commanded rotation (dashed). Fig. 4 then shows the deviation from the
    plan's recorded attitude, not from the start's.
+8. ``fig8_pose_error.png``, for a pose goal only (``goal.kind = "pose"``): the
+   end effector's distance to the goal point [m] and its frame's angle to the
+   goal orientation [rad] against time, log scale, with both tolerances.
 
 Every PNG is written atomically (temporary file in the same folder, then
 ``os.replace``).
@@ -86,6 +89,8 @@ TIMED_FIGURE_NAME = "fig5_rates.png"
 JOINT_GOAL_FIGURE_NAME = "fig6_joint_error.png"
 #: Figure 7, of a manoeuvre only.
 MANOEUVRE_FIGURE_NAME = "fig7_base_attitude.png"
+#: Figure 8, of a pose goal only.
+POSE_FIGURE_NAME = "fig8_pose_error.png"
 #: Joint errors below this are drawn at it on the log scale [rad].
 JOINT_ERROR_FLOOR = 1e-8
 
@@ -494,6 +499,32 @@ def figure_base_attitude(plan: Plan, arm: FloatingArm, path: Path, dpi: int) -> 
     return _save(fig, path, dpi)
 
 
+def figure_pose_error(plan: Plan, arm: FloatingArm, path: Path, dpi: int) -> Path:
+    """A pose goal: the end effector's distance to the goal point and its frame's angle to the goal orientation against time."""
+    data = arm.create_data()
+    R_goal = pin.Quaternion(np.asarray(plan.goal_orientation_xyzw, dtype=float)).matrix()
+    angle = np.empty(plan.time.size)
+    for i, phi in enumerate(plan.joints_path):  # the attitude is held: the frame's orientation in the base frame is the world's
+        pin.framesForwardKinematics(arm.model, data, arm.configuration(phi))
+        angle[i] = np.linalg.norm(pin.log3(R_goal.T @ data.oMf[arm.ee_frame_id].rotation))
+    distance = np.linalg.norm(plan.end_effector_path - plan.goal, axis=1)
+    fig = _new_figure(10.0, 5.5)
+    ax = fig.subplots()
+    draw_segment_bands(ax, segment_spans(plan), labels=False)
+    ax.semilogy(plan.time, np.maximum(distance, JOINT_ERROR_FLOOR), linewidth=1.8, label="end-effector distance to the goal point [m]", zorder=3)
+    ax.semilogy(plan.time, np.maximum(angle, JOINT_ERROR_FLOOR), linewidth=1.8, label="frame angle to the goal orientation [rad]", zorder=3)
+    ax.axhline(plan.tolerance, color="C0", linestyle="--", linewidth=1.0, label=f"goal.tolerance ({plan.tolerance:g} m)")
+    ax.axhline(plan.orientation_tolerance, color="C1", linestyle="--", linewidth=1.0,
+               label=f"goal.orientation_tolerance ({plan.orientation_tolerance:g} rad)")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel(f"pose error (values below {JOINT_ERROR_FLOOR:g} drawn at it)")
+    ax.set_xlim(plan.time[0], plan.time[-1] if plan.time[-1] > plan.time[0] else plan.time[0] + 1.0)
+    ax.grid(True, which="major", alpha=0.3)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=9)
+    fig.suptitle(f"Pose error (at the end: {distance[-1]:.3g} m, {angle[-1]:.3g} rad)", fontsize=12)
+    return _save(fig, path, dpi)
+
+
 def write_figures(plan: Plan | str | os.PathLike[str], out_dir: str | os.PathLike[str], *, dpi: int = 150) -> list[Path]:
     """Write the PNG figures of a plan (four; and five for a plan timed under limits, six for a joint goal; see the module docstring).
 
@@ -504,7 +535,7 @@ def write_figures(plan: Plan | str | os.PathLike[str], out_dir: str | os.PathLik
 
     Returns:
         The paths written, in the order of :data:`FIGURE_NAMES`, then :data:`TIMED_FIGURE_NAME`, then
-        :data:`JOINT_GOAL_FIGURE_NAME`, then :data:`MANOEUVRE_FIGURE_NAME`.
+        :data:`JOINT_GOAL_FIGURE_NAME`, then :data:`MANOEUVRE_FIGURE_NAME` or :data:`POSE_FIGURE_NAME`.
 
     Raises:
         PlanFileError: Missing, corrupt or foreign plan file, or its URDF is gone.
@@ -523,7 +554,8 @@ def write_figures(plan: Plan | str | os.PathLike[str], out_dir: str | os.PathLik
     joint_goal = plan.goal_joints is not None
     manoeuvre = plan.base_rpy is not None
     names = FIGURE_NAMES + ((TIMED_FIGURE_NAME,) if timed else ()) + ((JOINT_GOAL_FIGURE_NAME,) if joint_goal else ())
-    names += (MANOEUVRE_FIGURE_NAME,) if manoeuvre else ()
+    pose = plan.goal_orientation_xyzw is not None
+    names += ((MANOEUVRE_FIGURE_NAME,) if manoeuvre else ()) + ((POSE_FIGURE_NAME,) if pose else ())
     paths = [check_output_file(out / name, inputs) for name in names]  # before any figure is drawn
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -536,4 +568,4 @@ def write_figures(plan: Plan | str | os.PathLike[str], out_dir: str | os.PathLik
         figure_attitude(plan, paths[3], dpi),
     ] + ([figure_rates(plan, arm, paths[4], dpi)] if timed else []) + (
         [figure_joint_error(plan, paths[4 + timed], dpi)] if joint_goal else []
-    ) + ([figure_base_attitude(plan, arm, paths[-1], dpi)] if manoeuvre else [])
+    ) + ([figure_base_attitude(plan, arm, paths[-1], dpi)] if manoeuvre else []) + ([figure_pose_error(plan, arm, paths[-1], dpi)] if pose else [])

@@ -353,6 +353,12 @@ def build_scene(
     marker = max(plan.tolerance, 0.015 * radius)
     root["goal"].set_object(mg.Sphere(marker), mg.MeshLambertMaterial(color=0xE01010))
     root["goal"].set_transform(mtf.translation_matrix(plan.goal))
+    if plan.goal_orientation_xyzw is not None:  # a pose goal: the end-effector frame's goal orientation as a triad
+        x, y, z, w = (float(v) for v in plan.goal_orientation_xyzw)
+        pose = mtf.quaternion_matrix([w, x, y, z])  # meshcat's transformations take (w, x, y, z)
+        pose[:3, 3] = plan.goal
+        root["goal_frame"].set_object(mg.triad(scale=max(0.1 * radius, 4 * marker)))
+        root["goal_frame"].set_transform(pose)
     root["start"].set_object(mg.Sphere(0.6 * marker), mg.MeshLambertMaterial(color=0x202020))
     root["start"].set_transform(mtf.translation_matrix(plan.end_effector_path[0]))
 
@@ -482,6 +488,7 @@ def _legend_html(plan: Plan, info: SceneInfo) -> str:
            + ("the commanded base attitude (manoeuvre), the arm at its end configuration" if plan.base_rpy is not None
               else "goal configuration (the joint goal)")
            if plan.goal_joints is not None else "")
+        + ("<br>goal frame (the pose goal): the triad at the goal point, x red, y green, z blue" if plan.goal_orientation_xyzw is not None else "")
     )
 
 
