@@ -93,7 +93,7 @@ def test_bad_joint_goals_exit_2(tmp_path, capfd, reactionless_end):
 
 def test_broken_joint_goals_in_plan_files_exit_2(joint_plan, tmp_path, capfd):
     def kind(doc):
-        doc["goal"]["kind"] = "pose"
+        doc["goal"]["kind"] = "twist"
 
     def short(doc):
         doc["goal"]["joints"] = doc["goal"]["joints"][:2]

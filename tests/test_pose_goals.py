@@ -148,3 +148,22 @@ def test_a_scenario_pose_reads():
     assert goal.kind == "pose"
     problem = Problem(task.replace(goal=goal))
     assert np.allclose(problem.goal_rotation, pin.rpy.rpyToMatrix(0.0, 0.0, math.pi / 4))
+
+
+def test_a_pose_map_plans_every_goal_as_a_pose(tmp_path, capsys):
+    from hdc_pin.reachability.map import task_digest
+
+    task = load_task(PAPER_SCENARIO)
+    posed = task.with_goal((1.0, 1.0, 0.0), orientation_xyzw=rpy_quaternion((0.0, 0.0, 0.2)))
+    assert task_digest(posed, "urdf") != task_digest(task, "urdf")  # a pose map never resumes a point map
+    out = tmp_path / "map"
+    argv = ["reach", str(PAPER_SCENARIO), "--radius", "0.1", "--directions", "2", "--target-rpy=0,0,0.2", "--max-time", "30",
+            "--workers", "1", "--no-pictures", "--out", str(out)]
+    assert main(argv) == 0
+    plans = sorted((out / "plans").glob("*.json"))
+    assert plans
+    for path in plans:
+        plan = load_plan(path)
+        assert plan.goal_kind == "pose" and np.allclose(pin.Quaternion(plan.goal_orientation_xyzw).matrix(), pin.rpy.rpyToMatrix(0.0, 0.0, 0.2))
+        report = replay_plan(plan).report
+        assert report["goal_reached"] and report["orientation_error_to_goal"] <= 1e-3

@@ -36,6 +36,11 @@ def add_reach_parser(sub) -> None:
     goals.add_argument("--radius", metavar="R[,R2...]", help="goals at this distance [m] from the start end effector")
     goals.add_argument("--directions", type=int, metavar="N", help="--radius: directions on the sphere (on the circle for a planar arm)")
     goals.add_argument("--targets", type=Path, metavar="FILE", help="goal positions [m] from a CSV (x,y,z) or JSON ([[x,y,z], ...]) file")
+    p.add_argument(
+        "--target-rpy",
+        help="R,P,Y: a pose map: every goal with this end-effector frame orientation (world frame, roll-pitch-yaw [rad]; "
+        "default: the scenario's goal.rpy or quaternion_xyzw, if it gives one)",
+    )
     p.add_argument("--seed", type=int, help="base planner seed (default: the scenario's); each goal's seed is derived from it and the goal")
     p.add_argument("--max-evaluations", type=int, help="evaluation budget per goal (default: the scenario's)")
     p.add_argument("--mode", choices=("auto", "slots", "long", "optimal"), help="planner mode (default: the scenario's planner.mode)")
@@ -164,6 +169,7 @@ def run_reach(args: argparse.Namespace) -> int:
     from ..reachability.map import reach
     from ..reachability.store import PARQUET, TABLE
     from ..scenario import load_task
+    from ..task import rpy_quaternion
 
     check_count("--seed", args.seed, 0)
     check_count("--max-evaluations", args.max_evaluations, 1)
@@ -178,6 +184,9 @@ def run_reach(args: argparse.Namespace) -> int:
             options = options.replace(**{name: value})  # checked: OptionError names the planner key
     task = task.replace(planner=options)
     problem = Problem(task)
+    if args.target_rpy is not None:  # a pose map: every goal point with this end-effector frame orientation
+        rpy = parse_numbers("--target-rpy", args.target_rpy, "R,P,Y in radians", counts=(3,))
+        problem = problem.with_goal(problem.goal, orientation_xyzw=rpy_quaternion(rpy, "--target-rpy"))
     goal_set = _goal_set(problem, args)
     client = _client(args)
     workers = worker_count(args.workers)

@@ -15,6 +15,8 @@ Modules, one concept each:
   (multiple-shooting Gauss-Newton, end effector on the goal) and the independently
   integrated attitude deviation.
 - :mod:`.decompose`: a reactionless rate as an L1-cheapest sum of primitive null vectors.
+- :mod:`.manoeuvre`: the reverse problem, a joint loop whose zero-momentum holonomy turns the
+  base by a commanded rotation (attitude manoeuvres; :mod:`hdc_pin.search.manoeuvre`).
 
 Only the stable low-level modules are imported (model, momentum, collision, exceptions).
 

@@ -55,6 +55,8 @@ HARMONICS = 4
 STEPS = 48
 #: Points of ``s`` where joint limits (and clearance) are held.
 LIMIT_POINTS = 32
+#: IPOPT's optimality tolerance: the energy need not be minimal to 1e-10 (the rows are held to 1e-11 apart).
+OPTIMALITY_TOL = 1e-7
 #: Radius of the small circles that measure the curvature [rad].
 PROBE_RADIUS = 1e-3
 
@@ -148,7 +150,7 @@ class LoopOptimizer:
         self._rot_rows = len(self.axes)
         p = ca.vertcat(phi0, delta, q_cmd)
         nlp = {"x": xv, "p": p, "f": energy, "g": ca.vertcat(*rows)}
-        opts = {"ipopt": {"print_level": 0, "max_iter": max_iter, "tol": 1e-10, "constr_viol_tol": 1e-11,
+        opts = {"ipopt": {"print_level": 0, "max_iter": max_iter, "tol": OPTIMALITY_TOL, "constr_viol_tol": 1e-11,
                           "hessian_approximation": hessian, "sb": "yes"}, "print_time": False}
         self.solver = ca.nlpsol("manoeuvre", "ipopt", nlp, opts)
         self.f_energy = ca.Function("E", [x, delta], [energy])
@@ -293,6 +295,9 @@ class LoopOptimizer:
         x = np.asarray(out["x"]).reshape((2 * self.K, self.n), order="F")
         g = np.asarray(out["g"]).ravel()
         residual = float(np.max(np.abs(g[:rows]))) if rows else 0.0
-        success = status in ("Solve_Succeeded", "Solved_To_Acceptable_Level") and residual < 1e-9
+        violation = float(np.max(np.maximum(np.maximum(lbg - g, g - ubg), 0.0), initial=0.0))
+        # a loop IPOPT left at its iteration limit is still a loop when it holds every row: shorter ones may exist
+        usable = status in ("Solve_Succeeded", "Solved_To_Acceptable_Level") or (status == "Maximum_Iterations_Exceeded" and violation <= 1e-9)
+        success = usable and residual < 1e-9
         return LoopSolution(x=x, success=success, status=status, energy=float(out["f"]), residual=residual, guess=name,
                             solve_time=time.perf_counter() - t0)

@@ -58,7 +58,9 @@ def goal_seed(base_seed: int, goal: Sequence[float]) -> int:
 
 def task_digest(task: PlanningTask, urdf_text: str) -> str:
     """A digest of everything a map's plans depend on but the goal and the planner options (those are stored apart)."""
-    neutral = task.replace(goal=task.goal.__class__(offset=(0.0, 0.0, 0.0), tolerance=task.goal.tolerance), source=None)
+    goal = task.goal.__class__(offset=(0.0, 0.0, 0.0), tolerance=task.goal.tolerance, orientation_xyzw=task.goal.orientation_xyzw,
+                               orientation_tolerance=task.goal.orientation_tolerance)  # a pose map's orientation is the map's
+    neutral = task.replace(goal=goal, source=None)
     neutral = neutral.replace(planner=neutral.planner.__class__())
     return hashlib.sha256((repr(neutral) + "\n" + urdf_text).encode()).hexdigest()
 
@@ -188,7 +190,7 @@ def classify_old_rows(problem: Problem, store: MapFolder, rows: dict[int, dict])
         if row["stop"] == FAILED:
             row.update({"class": FAILED, "reason": row["failure"], "ik_distance": None, "proven": None})
         else:
-            goal = problem.with_goal((row["goal_x"], row["goal_y"], row["goal_z"]))
+            goal = problem.with_goal((row["goal_x"], row["goal_y"], row["goal_z"]), orientation_xyzw=problem.task.goal.orientation_xyzw)
             row.update(classify(goal, row, row["seed"], f"the planner stopped: {row['stop']} (planned before reasons were recorded)"))
         store.write_row(row)
         count += 1

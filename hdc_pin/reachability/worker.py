@@ -141,7 +141,9 @@ def failed_outcome(job: GoalJob, message: str, worker_time: float = 0.0, pid: in
 def classify(problem, row: dict, seed: int, reason: str | None) -> dict:
     """The class columns of a planned goal's ``row``: ``reached``; else the kinematic check
     (:func:`~hdc_pin.reachability.kinematic.kinematic_check`, seeded with ``seed``) decides between
-    ``kinematically_unreachable`` (its evidence as the reason) and ``not_reached`` (the planner's ``reason``).
+    ``kinematically_unreachable`` (its evidence as the reason) and ``not_reached`` (the planner's ``reason``);
+    a pose goal whose point is reachable but whose pose the multi-start IK of :mod:`hdc_pin.search.pose` does
+    not find is ``kinematically_unreachable`` too, with that evidence and ``proven = False``.
     ``ik_distance`` is the check's best distance [m] (None if every solution collides); it is run for
     reached goals too (their plan is the witness; the distance checks the search). For an unreachable
     goal the branch and bound of :func:`~hdc_pin.reachability.proof.prove_unreachable` then tries to prove
@@ -150,6 +152,8 @@ def classify(problem, row: dict, seed: int, reason: str | None) -> dict:
     distance = check.best_distance if math.isfinite(check.best_distance) else None
     if row["reached"]:
         return {"class": REACHED, "reason": None, "ik_distance": distance, "proven": None}
+    if check.reachable and row["stop"] == "pose_unreachable":  # the point is reachable, the pose's IK found no configuration
+        return {"class": UNREACHABLE, "reason": reason, "ik_distance": distance, "proven": False}
     if not check.reachable:
         proof = prove_unreachable(problem)
         reason = f"{check.describe()}; {proof.describe()}"
@@ -172,7 +176,7 @@ def plan_goal(task: PlanningTask, job: GoalJob) -> GoalOutcome:
 
 
 def _plan(task: PlanningTask, problem, job: GoalJob) -> tuple[dict, dict | None]:
-    goal = problem.with_goal(job.goal)
+    goal = problem.with_goal(job.goal, orientation_xyzw=task.goal.orientation_xyzw)  # a pose map: the same orientation at every goal
     result = plan(goal, options=task.planner.replace(seed=job.seed))
     why = explain(result, goal)
     document, document_status = None, None

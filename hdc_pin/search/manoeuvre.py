@@ -19,8 +19,18 @@ primitives: a primitive holds the attitude by construction and cannot turn it.
    sample interval), which the plan file records and verify replays against.
 4. **Check** it: rotation within ``planner.target_fraction * goal.base_tolerance``,
    joint-limit margin, and no pair closer than the collision margin (real
-   geometry, every sample). A loop that collides is solved again with the
-   clearance rows of every checked pair (:mod:`hdc_pin.optimal.clearance`).
+   geometry, every sample). For the pairs the free loops bring too close, the
+   NLP is built with their clearance rows (:mod:`hdc_pin.optimal.clearance`)
+   and solved from circles run :data:`CLEARANCE_REPEATS` times (smaller, so
+   they start clearer); a loop that dips below the limits' margin between the
+   NLP's limit points is solved again with the bounds moved in.
+5. **Split**: a closed manoeuvre (the arm back at its start) that no loop
+   makes is tried as 2, then 4 runs of one loop for ``R_cmd^(1/k)``
+   (:data:`SPLITS`): a loop from and to the same joints turns the base by the
+   same holonomy ``H`` each run, so ``k`` runs turn it by ``H^k``.
+
+When every try misses, the plan is the stay at the start, and the reason
+lists each try's evidence (the optimiser's status, the limit or the pair).
 """
 
 from __future__ import annotations
