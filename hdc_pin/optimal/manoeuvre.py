@@ -22,8 +22,8 @@ integrated by RK4 over ``steps`` equal steps of ``s`` with ``w`` at the steps'
 ends and middles. The optimiser (CasADi, IPOPT) solves
 
     min E   s.t.   vec(q_cmd^* (x) q(1))_i = 0   for every axis i the arm can turn,
-                   lower + margin <= phi(s_m) <= upper - margin   (``limit_points`` points),
-                   clearance rows >= 0 at the same points (optional, :mod:`.clearance`).
+                   lower + margin <= phi(s_m) <= upper - margin   (``limit_points`` points; linear rows),
+                   clearance rows >= 0 at every ``CLEARANCE_EVERY``-th of them (optional, :mod:`.clearance`).
 
 The first-order holonomy of a small loop is its area times the connection's
 curvature: a circle of radius ``rho`` in the plane of orthonormal ``(e_1, e_2)``
@@ -52,9 +52,11 @@ from .symbolic import SymbolicArm, symbolic_arm
 #: Fourier harmonics of the loop (the highest is also the most a guess repeats one circle).
 HARMONICS = 4
 #: RK4 steps of the optimiser's attitude integration (the plan's orientations integrate 8 times per sample).
-STEPS = 48
-#: Points of ``s`` where joint limits (and clearance) are held.
-LIMIT_POINTS = 32
+STEPS = 24
+#: Points of ``s`` where joint limits are held (linear rows: cheap; at 32 a Panda loop crossed a limit between them).
+LIMIT_POINTS = 128
+#: Clearance rows are held at every this-many-th limit point (nonlinear rows: they cost).
+CLEARANCE_EVERY = 4
 #: IPOPT's optimality tolerance: the energy need not be minimal to 1e-10 (the rows are held to 1e-11 apart).
 OPTIMALITY_TOL = 1e-7
 #: Radius of the small circles that measure the curvature [rad].
@@ -142,7 +144,7 @@ class LoopOptimizer:
         rows = [err, limit_rows]
         self._clear_rows, self._clearance = 0, None
         if clearance is not None:
-            clear = ca.vertcat(*[clearance(p) for p in points])
+            clear = ca.vertcat(*[clearance(p) for p in points[::CLEARANCE_EVERY]])
             self._clear_rows = int(clear.numel())
             self._clearance = ca.Function("clear", [phi0], [clearance(phi0)])
             rows.append(clear)
@@ -287,7 +289,7 @@ class LoopOptimizer:
         clear_lower = np.zeros(self._clear_rows)
         if self._clearance is not None:  # a row the ends already break (the cover is conservative) holds as well as they do
             ends = np.minimum(np.asarray(self._clearance(phi0)).ravel(), np.asarray(self._clearance(phi1)).ravel())
-            clear_lower = np.tile(np.minimum(ends, 0.0), self.limit_points)
+            clear_lower = np.tile(np.minimum(ends, 0.0), len(range(0, self.limit_points, CLEARANCE_EVERY)))
         lbg = np.concatenate([np.zeros(rows), np.tile(lower, self.limit_points), clear_lower])
         ubg = np.concatenate([np.zeros(rows), np.tile(upper, self.limit_points), np.full(self._clear_rows, np.inf)])
         out = self.solver(x0=np.asarray(guess).reshape(-1, order="F"), p=np.concatenate([phi0, delta, q_cmd]), lbg=lbg, ubg=ubg)
