@@ -114,6 +114,33 @@ def scenario_variant(tmp_path: Path, source: Path, **replace: str) -> Path:
     return path
 
 
+def exit_2_each(capfd, prefix: list, cases: list[tuple[list, str]], folder: Path | None = None) -> None:
+    """:func:`exit_2` for ``prefix + extra`` of every ``(extra, message)`` in ``cases``."""
+    for extra, message in cases:
+        exit_2(capfd, [*prefix, *extra], message, folder)
+
+
+def shows_goal(plan: Path, folder: Path, figure: str, count: int, legend: str) -> None:
+    """``figures`` writes ``count`` PNGs, ``figure`` among them, and the ``replay --html`` legend names ``legend``."""
+    from hdc_pin.cli import main
+
+    figures = folder / "figures"
+    assert main(["figures", str(plan), "--out-dir", str(figures)]) == 0
+    assert (figures / figure).stat().st_size > 10000 and len(list(figures.glob("*.png"))) == count
+    html = folder / "replay.html"
+    assert main(["replay", str(plan), "--html", str(html)]) == 0
+    assert legend in html.read_text()
+
+
+def verify_report(capsys, argv: list[str], code: int) -> dict:
+    """``hdc-pin verify ARGV`` exits ``code``; its JSON report."""
+    from hdc_pin.cli import main
+
+    capsys.readouterr()
+    assert main(["verify", *[str(a) for a in argv]]) == code
+    return json.loads(capsys.readouterr().out)
+
+
 def snapshot(folder: Path) -> dict:
     """Every file and folder under ``folder`` with its bytes: what a refused command must leave as it was."""
     return {str(p.relative_to(folder)): p.read_bytes() if p.is_file() else None for p in sorted(folder.rglob("*"))}

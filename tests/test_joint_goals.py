@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import PAPER_SCENARIO, edited_plan, exit_2, scenario_variant
+from conftest import PAPER_SCENARIO, edited_plan, exit_2, scenario_variant, verify_report
 
 from hdc_pin.cli import main
 from hdc_pin.planfile.format import load_plan
@@ -56,10 +56,7 @@ def test_verify_catches_a_joint_goal_the_plan_does_not_end_at(joint_plan, tmp_pa
     def move_goal(doc):
         doc["goal"]["joints"][0] += 0.01
 
-    moved = edited_plan(joint_plan, tmp_path, move_goal)
-    capsys.readouterr()
-    assert main(["verify", str(moved), "--max-joint-error", "1e-3"]) == 1
-    report = json.loads(capsys.readouterr().out)
+    report = verify_report(capsys, [edited_plan(joint_plan, tmp_path, move_goal), "--max-joint-error", "1e-3"], 1)
     assert not report["goal_reached"] and report["joint_error_to_goal"] >= 0.0099
     assert any("result.joint_error" in m for m in report["record_mismatches"])
 

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
-from conftest import PAPER_SCENARIO, ROOT, edited_plan, exit_2, scenario_variant
+from conftest import PAPER_SCENARIO, ROOT, edited_plan, exit_2, exit_2_each, scenario_variant, shows_goal, verify_report
 
 from hdc_pin.cli import main
 from hdc_pin.planfile.format import load_plan
@@ -62,10 +62,7 @@ def test_verify_catches_a_commanded_turn_the_plan_does_not_make(manoeuvre_plan, 
     def more(doc):
         doc["goal"]["base_rpy"][2] += 0.01
 
-    moved = edited_plan(manoeuvre_plan, tmp_path, more)
-    capsys.readouterr()
-    assert main(["verify", str(moved), "--max-rotation-error", "1e-4"]) == 1
-    report = json.loads(capsys.readouterr().out)
+    report = verify_report(capsys, [edited_plan(manoeuvre_plan, tmp_path, more), "--max-rotation-error", "1e-4"], 1)
     assert not report["goal_reached"] and abs(report["base_rotation_error"] - 0.01) <= 1e-6
     assert any("result.rotation_error" in m for m in report["record_mismatches"])
     assert any("commanded orientation" in m for m in report["record_mismatches"])
@@ -108,12 +105,7 @@ def test_a_manoeuvre_to_another_end_configuration_and_a_stay(tmp_path, capsys):
 
 
 def test_figures_and_replay_show_the_manoeuvre(manoeuvre_plan, tmp_path, capfd):
-    figures = tmp_path / "figures"
-    assert main(["figures", str(manoeuvre_plan), "--out-dir", str(figures)]) == 0
-    assert (figures / "fig7_base_attitude.png").stat().st_size > 10000 and len(list(figures.glob("*.png"))) == 6
-    html = tmp_path / "replay.html"
-    assert main(["replay", str(manoeuvre_plan), "--html", str(html)]) == 0
-    assert "the commanded base attitude (manoeuvre)" in html.read_text()
+    shows_goal(manoeuvre_plan, tmp_path, "fig7_base_attitude.png", 6, "the commanded base attitude (manoeuvre)")
     from hdc_pin.present.scene import _goal_base_pose
 
     plan = load_plan(manoeuvre_plan)
@@ -126,11 +118,13 @@ def test_bad_manoeuvres_exit_2(tmp_path, capfd, manoeuvre_plan):
     out = tmp_path / "out"
     out.mkdir()
     plan = ["plan", PAPER_SCENARIO, "--out", out / "p.json"]
-    exit_2(capfd, [*plan, "--base-rpy", "0.1,0,0"], "about x, an axis this arm cannot turn", out)
-    exit_2(capfd, [*plan, "--base-rpy", "0,0,nan"], "--base-rpy", out)
-    exit_2(capfd, [*plan, "--base-rpy", "0,0"], "--base-rpy", out)
-    exit_2(capfd, [*plan, "--base-rpy", "0,0,3.14159265"], "half turn", out)
-    exit_2(capfd, [*plan, "--base-rpy", "0,0,0.1", "--target", "1,1,0"], "a manoeuvre with an end-effector goal is not supported", out)
+    exit_2_each(capfd, plan, [
+        (["--base-rpy", "0.1,0,0"], "about x, an axis this arm cannot turn"),
+        (["--base-rpy", "0,0,nan"], "--base-rpy"),
+        (["--base-rpy", "0,0"], "--base-rpy"),
+        (["--base-rpy", "0,0,3.14159265"], "half turn"),
+        (["--base-rpy", "0,0,0.1", "--target", "1,1,0"], "a manoeuvre with an end-effector goal is not supported"),
+    ], out)
     tight = scenario_variant(tmp_path, PAPER_SCENARIO, **{"[goal]\n": "[goal]\nbase_tolerance = 1e-4\n"})
     exit_2(capfd, ["plan", tight, "--out", out / "p.json"], "goal.base_tolerance: is the tolerance of a manoeuvre", out)
     both = scenario_variant(tmp_path, PAPER_SCENARIO, **{"[goal]\n": "[goal]\nbase_rpy = [0, 0, 0.1]\n"})

@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pinocchio as pin
 import pytest
-from conftest import PAPER_SCENARIO, ROOT, edited_plan, exit_2, scenario_variant
+from conftest import PAPER_SCENARIO, ROOT, edited_plan, exit_2, exit_2_each, scenario_variant, shows_goal, verify_report
 
 from hdc_pin.cli import main
 from hdc_pin.planfile.format import load_plan
@@ -87,21 +87,13 @@ def test_verify_catches_a_pose_the_plan_does_not_end_at(pose_plan, tmp_path, cap
         R = pin.Quaternion(np.array(doc["goal"]["orientation_xyzw"])).matrix() @ pin.exp3(np.array([0.0, 0.0, 0.01]))
         doc["goal"]["orientation_xyzw"] = pin.Quaternion(R).coeffs().tolist()
 
-    turned = edited_plan(pose_plan, tmp_path, turn)
-    capsys.readouterr()
-    assert main(["verify", str(turned), "--max-orientation-error", "1e-3"]) == 1
-    report = json.loads(capsys.readouterr().out)
+    report = verify_report(capsys, [edited_plan(pose_plan, tmp_path, turn), "--max-orientation-error", "1e-3"], 1)
     assert not report["goal_reached"] and report["orientation_error_to_goal"] >= 0.009
     assert any("result.orientation_error" in m for m in report["record_mismatches"])
 
 
 def test_figures_and_replay_show_the_pose(pose_plan, tmp_path):
-    figures = tmp_path / "figures"
-    assert main(["figures", str(pose_plan), "--out-dir", str(figures)]) == 0
-    assert (figures / "fig8_pose_error.png").stat().st_size > 10000 and len(list(figures.glob("*.png"))) == 5
-    html = tmp_path / "replay.html"
-    assert main(["replay", str(pose_plan), "--html", str(html)]) == 0
-    assert "goal frame (the pose goal)" in html.read_text()
+    shows_goal(pose_plan, tmp_path, "fig8_pose_error.png", 5, "goal frame (the pose goal)")
 
 
 def test_an_orientation_the_arm_cannot_take_is_a_miss_with_its_reason(tmp_path, capsys):
@@ -117,9 +109,11 @@ def test_bad_pose_goals_exit_2(tmp_path, capfd, pose_plan):
     out = tmp_path / "out"
     out.mkdir()
     plan = ["plan", PAPER_SCENARIO, "--out", out / "p.json"]
-    exit_2(capfd, [*plan, "--target-rpy", "0,nan,0"], "--target-rpy", out)
-    exit_2(capfd, [*plan, "--target-rpy", "0,0"], "--target-rpy", out)
-    exit_2(capfd, [*plan, "--target-rpy", "0,0,1", "--base-rpy", "0,0,1"], "--target-rpy: a pose goal is a point and an orientation", out)
+    exit_2_each(capfd, plan, [
+        (["--target-rpy", "0,nan,0"], "--target-rpy"),
+        (["--target-rpy", "0,0"], "--target-rpy"),
+        (["--target-rpy", "0,0,1", "--base-rpy", "0,0,1"], "--target-rpy: a pose goal is a point and an orientation"),
+    ], out)
     cases = {
         "quaternion_xyzw = [0.0, 0.0, 0.5, 0.5]\n": "goal.quaternion_xyzw: is not a unit quaternion",
         "rpy = [0.0, 0.0, 0.1]\nquaternion_xyzw = [0.0, 0.0, 0.0, 1.0]\n": "goal.rpy: give rpy or quaternion_xyzw, not both",

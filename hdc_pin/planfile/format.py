@@ -451,27 +451,30 @@ def add_pose_goal(doc: dict, orientation_xyzw: Sequence[float], orientation_tole
     doc["goal"].update(kind="pose", orientation_xyzw=[float(v) for v in orientation_xyzw], orientation_tolerance=float(orientation_tolerance))
 
 
+def _tolerance(doc: dict, key: str, path: Path) -> float:
+    """The goal tolerance ``key`` (``goal.joint_tolerance``, ...), a finite number > 0."""
+    tolerance = _get(doc, key, (int, float), path)
+    if isinstance(tolerance, bool) or not (math.isfinite(tolerance) and tolerance > 0):
+        raise PlanFileError(path, f"{key} must be a finite number > 0, got {tolerance!r}")
+    return float(tolerance)
+
+
 def _pose_goal(doc: dict, path: Path) -> tuple[np.ndarray | None, float | None]:
     """``goal.orientation_xyzw`` (4,) and ``goal.orientation_tolerance`` [rad] of a pose goal, or (None, None)."""
     if doc["goal"].get("kind", "position") != "pose":
         return None, None
-    tolerance = _get(doc, "goal.orientation_tolerance", (int, float), path)
-    if isinstance(tolerance, bool) or not (math.isfinite(tolerance) and tolerance > 0):
-        raise PlanFileError(path, f"goal.orientation_tolerance must be a finite number > 0, got {tolerance!r}")
+    tolerance = _tolerance(doc, "goal.orientation_tolerance", path)
     q = _array(doc, "goal.orientation_xyzw", (4,), path)
     if abs(float(np.linalg.norm(q)) - 1.0) > 1e-6:
         raise PlanFileError(path, "goal.orientation_xyzw is not a unit quaternion")
-    return q, float(tolerance)
+    return q, tolerance
 
 
 def _base_goal(doc: dict, path: Path) -> tuple[np.ndarray | None, float | None]:
     """``goal.base_rpy`` (3,) [rad] and ``goal.base_tolerance`` [rad] of a manoeuvre, or (None, None)."""
     if doc["goal"].get("kind", "position") != "base":
         return None, None
-    tolerance = _get(doc, "goal.base_tolerance", (int, float), path)
-    if isinstance(tolerance, bool) or not (math.isfinite(tolerance) and tolerance > 0):
-        raise PlanFileError(path, f"goal.base_tolerance must be a finite number > 0, got {tolerance!r}")
-    return _array(doc, "goal.base_rpy", (3,), path), float(tolerance)
+    return _array(doc, "goal.base_rpy", (3,), path), _tolerance(doc, "goal.base_tolerance", path)
 
 
 def _joint_goal(doc: dict, n: int, path: Path) -> tuple[np.ndarray | None, float | None]:
@@ -481,7 +484,4 @@ def _joint_goal(doc: dict, n: int, path: Path) -> tuple[np.ndarray | None, float
         raise PlanFileError(path, f"goal.kind must be one of {', '.join(map(repr, GOAL_KINDS))}, got {kind!r}")
     if kind in ("position", "pose"):  # a pose goal has no joints of its own
         return None, None
-    tolerance = _get(doc, "goal.joint_tolerance", (int, float), path)
-    if isinstance(tolerance, bool) or not (math.isfinite(tolerance) and tolerance > 0):
-        raise PlanFileError(path, f"goal.joint_tolerance must be a finite number > 0, got {tolerance!r}")
-    return _array(doc, "goal.joints", (n,), path), float(tolerance)
+    return _array(doc, "goal.joints", (n,), path), _tolerance(doc, "goal.joint_tolerance", path)
