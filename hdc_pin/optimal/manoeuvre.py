@@ -299,7 +299,7 @@ class LoopOptimizer:
         residual = float(np.max(np.abs(g[:rows]))) if rows else 0.0
         violation = float(np.max(np.maximum(np.maximum(lbg - g, g - ubg), 0.0), initial=0.0))
         # a loop IPOPT left at its iteration limit is still a loop when it holds every row: shorter ones may exist
-        usable = status in ("Solve_Succeeded", "Solved_To_Acceptable_Level") or (status == "Maximum_Iterations_Exceeded" and violation <= 1e-9)
-        success = usable and residual < 1e-9
+        usable = status in ("Solve_Succeeded", "Solved_To_Acceptable_Level") or (status == "Maximum_Iterations_Exceeded" and violation <= 1e-8)
+        success = usable and residual <= 1e-8  # the finer integration decides the accuracy (solve)
         return LoopSolution(x=x, success=success, status=status, energy=float(out["f"]), residual=residual, guess=name,
                             solve_time=time.perf_counter() - t0)

@@ -53,6 +53,11 @@ SPLITS = (1, 2, 4)
 CLEARANCE_REPEATS = (2, 3)
 #: Points of ``s`` the joint step between samples is measured on.
 STEP_PROBES = 4096
+#: Each loop's finely integrated rotation is solved to this share of the stage's rotation target.
+ACCURACY_SHARE = 0.2
+#: The NLP holds the limits this much inside ``planner.limit_margin`` [rad]: between its points a large
+#: loop swings up to 8e-3 rad further (a Panda 30 deg loop, 128 points).
+LIMIT_SLACK = 0.01
 #: A loop that dips below ``planner.limit_margin`` between the NLP's limit points is solved again
 #: with the bounds moved in by its dip and this much more [rad].
 LIMIT_PAD = 1e-3
@@ -170,11 +175,12 @@ def _attempt(ctx: SearchContext, outcome: ManoeuvreOutcome, rotation: np.ndarray
     theta = float(np.linalg.norm(rotation))
     q_part = pin.Quaternion(pin.exp3(rotation)).coeffs()
     margin = options.limit_margin
-    lower = np.where(np.isfinite(arm.lower), arm.lower + margin, -1e19)
-    upper = np.where(np.isfinite(arm.upper), arm.upper - margin, 1e19)
+    lower = np.where(np.isfinite(arm.lower), arm.lower + margin + LIMIT_SLACK, -1e19)
+    upper = np.where(np.isfinite(arm.upper), arm.upper - margin - LIMIT_SLACK, 1e19)
     line = [("line", np.zeros((2 * optimizer.K, arm.n)))] if joint_error(phi0, phi1) > 0 else []
     F = optimizer.curvature(phi0) if theta > 0 else None
     run = f" ({repeat} runs of a loop of {math.degrees(theta):.3g} deg)" if repeat > 1 else ""
+    accuracy = ACCURACY_SHARE * _rotation_target(ctx) / repeat  # of one run's integration [rad]: k runs add k errors
 
     def circles(times: int, count: int) -> list[tuple[str, np.ndarray]]:
         return [(name, x) for name, x, _ in optimizer.circle_guesses(F, rotation, count, times)] if theta > 0 else []
@@ -192,7 +198,7 @@ def _attempt(ctx: SearchContext, outcome: ManoeuvreOutcome, rotation: np.ndarray
         for name, guess in guesses:
             if deadline is not None and time.perf_counter() > deadline:
                 break
-            solved.append(nlp.solve(phi0, phi1, q_part, guess, lower, upper, name + (", clearance held" if held else "")))
+            solved.append(nlp.solve(phi0, phi1, q_part, guess, lower, upper, name + (", clearance held" if held else ""), accuracy=accuracy))
         stages["optimiser"] = stages.get("optimiser", 0.0) + time.perf_counter() - t0
         converged = sorted((s for s in solved if s.success), key=lambda s: s.energy)
         if not converged and solved:
@@ -203,7 +209,7 @@ def _attempt(ctx: SearchContext, outcome: ManoeuvreOutcome, rotation: np.ndarray
             if miss is not None and outcome.margin < margin and not pairs_close:  # it grazed a limit between the held points
                 pad = margin - outcome.margin + LIMIT_PAD
                 t1 = time.perf_counter()
-                again = nlp.solve(phi0, phi1, q_part, solution.x, lower + pad, upper - pad, f"{solution.guess}, limits padded")
+                again = nlp.solve(phi0, phi1, q_part, solution.x, lower + pad, upper - pad, f"{solution.guess}, limits padded", accuracy=accuracy)
                 stages["optimiser"] += time.perf_counter() - t1
                 if again.success:
                     miss, pairs_close = _take(ctx, outcome, optimizer, again, repeat)
