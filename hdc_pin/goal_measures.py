@@ -21,7 +21,7 @@ import math
 import numpy as np
 import pinocchio as pin
 
-from .model import joint_error
+from .model import joint_error, rotation_angle
 from .planfile.format import Plan
 
 
@@ -45,7 +45,7 @@ def goal_measures(plan: Plan, phi_end: np.ndarray, base_rotation_end: np.ndarray
             out.update(base_rotation_final=None, base_rpy_final=None, base_rotation_error=math.nan)
         else:
             out.update(base_rotation_final=pin.log3(base_rotation_end).tolist(), base_rpy_final=pin.rpy.matrixToRpy(base_rotation_end).tolist(),
-                       base_rotation_error=float(np.linalg.norm(pin.log3(plan.base_rotation.T @ base_rotation_end))))
+                       base_rotation_error=rotation_angle(plan.base_rotation, base_rotation_end))
         out["base_tolerance"] = plan.base_tolerance
         within = within and out["base_rotation_error"] <= plan.base_tolerance
     if plan.goal_orientation_xyzw is not None:
@@ -53,7 +53,7 @@ def goal_measures(plan: Plan, phi_end: np.ndarray, base_rotation_end: np.ndarray
             out["orientation_error_to_goal"] = math.nan
         else:
             R_goal = pin.Quaternion(np.asarray(plan.goal_orientation_xyzw, dtype=float)).matrix()
-            out["orientation_error_to_goal"] = float(np.linalg.norm(pin.log3(R_goal.T @ ee_rotation_end)))
+            out["orientation_error_to_goal"] = rotation_angle(R_goal, ee_rotation_end)
         out["orientation_tolerance"] = plan.orientation_tolerance
         within = within and out["orientation_error_to_goal"] <= plan.orientation_tolerance
     return out, within

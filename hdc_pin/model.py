@@ -165,6 +165,11 @@ def joint_error(joints: Sequence[float] | np.ndarray, goal_joints: Sequence[floa
     return float(np.max(np.abs(np.asarray(joints, dtype=float) - np.asarray(goal_joints, dtype=float))))
 
 
+def rotation_angle(R_a: np.ndarray, R_b: np.ndarray) -> float:
+    """The angle between two orientations, ``|log3(R_a^T R_b)|`` [rad] (a pose's or a manoeuvre's error)."""
+    return float(np.linalg.norm(pin.log3(np.asarray(R_a).T @ np.asarray(R_b))))
+
+
 @contextlib.contextmanager
 def _captured_c_stderr() -> Iterator[list[str]]:
     """Capture what C++ code (urdfdom) prints on file descriptor 2.

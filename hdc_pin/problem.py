@@ -208,12 +208,7 @@ class Problem:
         self.collision_checker, self.disabled_collision_pairs = _collision_checker(task, arm, self.start)
         self.rollout: RolloutBackend = make_rollout(arm, self.start, rollout)
         self._fast_rollouts: dict[float, RolloutBackend] = {}  # by goal tolerance; shared by with_goal copies
-        self.base_rotation = self._base_rotation(task, arm)
-        #: Of a pose goal: the end-effector frame's goal orientation (3, 3), world frame; else None.
-        self.goal_rotation = None if task.goal.orientation_xyzw is None else pin.Quaternion(np.array(task.goal.orientation_xyzw)).matrix()
-        self.goal_joints = self._goal_joints(task)
-        self.goal = self._goal_position(task)
-        self.tolerance = task.goal.tolerance
+        self._set_goal(task)
         self.slots = space.segments
         self.primitive_count = z = len(self.rollout.primitives)
         chosen = space.primitives or tuple(range(1, z + 1))
@@ -252,9 +247,9 @@ class Problem:
         if given) and build the problem. ``target_rpy`` [rad] makes the goal a pose: the end-effector
         frame's orientation at ``target`` (or at the scenario's point)."""
         task = load_task(path)
-        if target_rpy is not None:
-            point = target if target is not None else cls(task).goal
-            return cls(task.with_goal(point, key="--target" if target is not None else "goal", orientation_xyzw=rpy_quaternion(target_rpy, "--target-rpy")))
+        if target_rpy is not None:  # the scenario's point, resolved by its own problem (the model is shared)
+            problem = cls(task if target is None else task.with_goal(target))
+            return problem.with_goal(problem.goal, orientation_xyzw=rpy_quaternion(target_rpy, "--target-rpy"))
         if base_rpy is not None:
             return cls(task.with_base_goal(base_rpy, target_joints))
         if target_joints is not None:
@@ -265,21 +260,33 @@ class Problem:
         """The problem of another goal position (world frame [m]), with ``orientation_xyzw`` a pose goal,
         sharing model, geometry and rollout."""
         other = copy.copy(self)
-        other.task = self.task.with_goal(goal, key="goal", orientation_xyzw=orientation_xyzw)
-        other.goal_joints = None
-        other.goal_rotation = None if orientation_xyzw is None else pin.Quaternion(np.array(other.task.goal.orientation_xyzw)).matrix()
-        other.goal = other._goal_position(other.task)
+        other._set_goal(self.task.with_goal(goal, key="goal", orientation_xyzw=orientation_xyzw))
         return other
 
     def with_joint_goal(self, joints: Sequence[float], key: str = "goal.joints") -> Problem:
         """The problem of a joint goal (rad, the planned joints' order), sharing model, geometry and
         rollout; checked as :attr:`goal_joints` (``key`` names it in the error)."""
         other = copy.copy(self)
-        other.task = self.task.with_joint_goal(joints, key=key)
-        other.goal_rotation = None
-        other.goal_joints = other._goal_joints(other.task)
-        other.goal = other._goal_position(other.task)
+        other._set_goal(self.task.with_joint_goal(joints, key=key))
         return other
+
+    def with_base_goal(self, rpy: Sequence[float]) -> Problem:
+        """The problem of a manoeuvre to the base orientation ``rpy`` [rad] (the arm back at its start),
+        sharing model, geometry and rollout; checked as :attr:`base_rotation`."""
+        other = copy.copy(self)
+        other._set_goal(self.task.with_base_goal(rpy))
+        return other
+
+    def _set_goal(self, task: PlanningTask) -> None:
+        """Take ``task`` and what its goal gives, checked: :attr:`base_rotation`, :attr:`goal_rotation`,
+        :attr:`goal_joints`, :attr:`goal` and :attr:`tolerance`."""
+        self.task = task
+        self.base_rotation = self._base_rotation(task, self.arm)
+        #: Of a pose goal: the end-effector frame's goal orientation (3, 3), world frame; else None.
+        self.goal_rotation = None if task.goal.orientation_xyzw is None else pin.Quaternion(np.array(task.goal.orientation_xyzw)).matrix()
+        self.goal_joints = self._goal_joints(task)
+        self.goal = self._goal_position(task)
+        self.tolerance = task.goal.tolerance
 
     def __copy__(self) -> Problem:
         other = object.__new__(Problem)

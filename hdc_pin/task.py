@@ -27,10 +27,12 @@ from .robot import RobotSpec
 
 
 def rpy_quaternion(rpy: Sequence[float], key: str = "goal.rpy") -> tuple[float, float, float, float]:
-    """The unit quaternion (x, y, z, w) of roll-pitch-yaw ``rpy`` [rad] as in URDF: ``R = Rz(yaw) Ry(pitch) Rx(roll)``."""
-    roll, pitch, yaw = (0.5 * v for v in check_vector(key, list(rpy), 3))
-    cr, sr, cp, sp, cy, sy = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch), math.cos(yaw), math.sin(yaw)
-    return (sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy, cr * cp * cy + sr * sp * sy)
+    """The unit quaternion (x, y, z, w) of roll-pitch-yaw ``rpy`` [rad] as in URDF: ``R = Rz(yaw) Ry(pitch) Rx(roll)``
+    (Pinocchio's ``rpyToMatrix``; imported here only, so that loading a task stays light)."""
+    import pinocchio as pin
+
+    rotation = pin.rpy.rpyToMatrix(*check_vector(key, list(rpy), 3))
+    return tuple(float(v) for v in pin.Quaternion(rotation).coeffs())
 
 
 @dataclass(frozen=True)

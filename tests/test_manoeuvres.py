@@ -157,3 +157,16 @@ def test_a_scenario_manoeuvre_reads():
     problem = Problem(task.replace(goal=goal))
     assert problem.base_rotation is not None and np.allclose(problem.goal_joints, problem.start)
     assert abs(pin.rpy.matrixToRpy(problem.base_rotation)[2] - 0.2) <= 1e-12
+
+
+def test_another_goal_of_a_manoeuvre_problem_is_no_manoeuvre():
+    """``with_goal`` and ``with_joint_goal`` take every derived goal field from the new task (the base
+    rotation was kept before), and ``with_base_goal`` shares the model."""
+    problem = Problem(load_task(PAPER_SCENARIO))
+    turned = problem.with_base_goal((0.0, 0.0, 0.2))
+    assert turned.arm is problem.arm and turned.rollout is problem.rollout
+    assert turned.base_rotation is not None and np.allclose(turned.goal_joints, problem.start)
+    point = turned.with_goal(problem.goal)
+    assert point.base_rotation is None and point.goal_joints is None and point.task.goal.kind == "position"
+    joints = turned.with_joint_goal(problem.start + 0.1)
+    assert joints.base_rotation is None and joints.task.goal.kind == "joints"

@@ -32,6 +32,7 @@ from ..planner import plan
 from ..problem import Problem
 from ..robot import Bus, RobotSpec
 from ..scenario import load_task
+from ..search.pose import pose_jacobian
 from ..task import Goal, PlanningTask
 from . import SCENARIOS
 from .sweep import continuous_arc, fmt, summary_columns, verified_row
@@ -171,10 +172,7 @@ def bench_configs(
 
 def _frame_quaternion(problem: Problem, phi: np.ndarray) -> tuple[float, float, float, float]:
     """The end-effector frame's orientation at ``phi`` (the attitude held: the base frame's), unit quaternion xyzw."""
-    arm = problem.arm
-    data = arm.create_data()
-    pin.framesForwardKinematics(arm.model, data, arm.configuration(phi))
-    return tuple(float(v) for v in pin.Quaternion(data.oMf[arm.ee_frame_id].rotation).coeffs())
+    return tuple(float(v) for v in pin.Quaternion(pose_jacobian(problem, phi)[1]).coeffs())
 
 
 def summarize_configs(rows: list[dict]) -> list[dict]:

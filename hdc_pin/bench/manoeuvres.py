@@ -49,7 +49,7 @@ def bench_manoeuvres(
             for axis in problem.arm.controlled_axes:
                 for degrees in angles_deg:
                     rpy = [math.radians(degrees) if a == axis else 0.0 for a in "xyz"]
-                    goal = Problem(problem.task.with_base_goal(rpy), arm=problem.arm)
+                    goal = problem.with_base_goal(rpy)
                     result = plan(goal, options=options)
                     out = Path(folder) / f"{name}_{axis}_{degrees:g}.json"
                     doc, report = write_plan(goal, out, result.primitives, result.durations, result=result.result_block(), continuous=result.continuous)

@@ -72,6 +72,17 @@ def quaternion_rate_matrix(w):
     return 0.5 * ca.vertcat(*[ca.horzcat(*r) for r in rows])
 
 
+def rk4_quaternion_step(q, w_start, w_middle, w_end, h: float):
+    """One RK4 step of ``q' = M(w) q`` over ``h``, ``w`` at the step's start, middle and end (numpy or CasADi), normalised."""
+    M1, M2, M3 = (quaternion_rate_matrix(w) for w in (w_start, w_middle, w_end))
+    k1 = M1 @ q
+    k2 = M2 @ (q + 0.5 * h * k1)
+    k3 = M2 @ (q + 0.5 * h * k2)
+    k4 = M3 @ (q + h * k3)
+    q = q + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return q / (np.linalg.norm(q) if isinstance(q, np.ndarray) else ca.norm_2(q))
+
+
 def quaternion_error(q_cmd, q):
     """Vector part of ``q_cmd^* (x) q`` (xyzw): ``sin(angle / 2)`` times the residual rotation's axis."""
     xc, yc, zc, wc = q_cmd[0], q_cmd[1], q_cmd[2], q_cmd[3]
@@ -118,17 +129,14 @@ class LoopOptimizer:
     """
 
     def __init__(self, arm: FloatingArm, axes: tuple[int, ...], margin: float, clearance=None, chain: SymbolicArm | None = None,
-                 harmonics: int = HARMONICS, steps: int = STEPS, limit_points: int = LIMIT_POINTS, max_iter: int = 300,
-                 hessian: str = "limited-memory") -> None:
+                 harmonics: int = HARMONICS, steps: int = STEPS, limit_points: int = LIMIT_POINTS, max_iter: int = 300) -> None:
         self.arm, self.axes, self.n, self.K, self.steps = arm, tuple(axes), arm.n, harmonics, steps
         chain = chain if chain is not None else symbolic_arm(arm)
-        self.chain = chain
         rate = ca.SX.sym("rate", self.n)
         w = -ca.solve(chain.H_b, ca.mtimes(chain.H_bm, rate))
         self.f_w = ca.Function("w", [chain.phi, rate], [w], {"cse": True})
         x = ca.SX.sym("x", 2 * self.K, self.n)
         phi0, delta, q_cmd = ca.SX.sym("phi0", self.n), ca.SX.sym("delta", self.n), ca.SX.sym("q_cmd", 4)
-        self._x, self._phi0, self._delta = x, phi0, delta
         q1 = self._holonomy_expression(x, phi0, delta, steps)
         self.f_q1 = ca.Function("q1", [x, phi0, delta], [q1])
         xv = ca.reshape(x, -1, 1)
@@ -153,9 +161,8 @@ class LoopOptimizer:
         p = ca.vertcat(phi0, delta, q_cmd)
         nlp = {"x": xv, "p": p, "f": energy, "g": ca.vertcat(*rows)}
         opts = {"ipopt": {"print_level": 0, "max_iter": max_iter, "tol": OPTIMALITY_TOL, "constr_viol_tol": 1e-11,
-                          "hessian_approximation": hessian, "sb": "yes"}, "print_time": False}
+                          "hessian_approximation": "limited-memory", "sb": "yes"}, "print_time": False}
         self.solver = ca.nlpsol("manoeuvre", "ipopt", nlp, opts)
-        self.f_energy = ca.Function("E", [x, delta], [energy])
 
     def basis(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``G(s)`` (M, 2K) and ``G'(s)`` (M, 2K): ``phi = phi_0 + s delta + G x``, ``phi' = delta + G' x``."""
@@ -181,13 +188,7 @@ class LoopOptimizer:
         q = ca.DM([0.0, 0.0, 0.0, 1.0])
         h = 1.0 / steps
         for k in range(steps):
-            M1, M2, M3 = (quaternion_rate_matrix(W[:, 2 * k + i]) for i in range(3))
-            k1 = ca.mtimes(M1, q)
-            k2 = ca.mtimes(M2, q + 0.5 * h * k1)
-            k3 = ca.mtimes(M2, q + 0.5 * h * k2)
-            k4 = ca.mtimes(M3, q + h * k3)
-            q = q + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-            q = q / ca.norm_2(q)
+            q = rk4_quaternion_step(q, W[:, 2 * k], W[:, 2 * k + 1], W[:, 2 * k + 2], h)
         return q
 
     def orientations(self, x: np.ndarray, phi0: np.ndarray, delta: np.ndarray, s: np.ndarray, substeps: int = 8) -> np.ndarray:
@@ -203,13 +204,8 @@ class LoopOptimizer:
             base = 2 * substeps * i
             h = (s[i + 1] - s[i]) / substeps
             for j in range(substeps):
-                M1, M2, M3 = (quaternion_rate_matrix(W[base + 2 * j + r]) for r in range(3))
-                k1 = M1 @ q
-                k2 = M2 @ (q + 0.5 * h * k1)
-                k3 = M2 @ (q + 0.5 * h * k2)
-                k4 = M3 @ (q + h * k3)
-                q = q + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-                q /= np.linalg.norm(q)
+                k = base + 2 * j
+                q = rk4_quaternion_step(q, W[k], W[k + 1], W[k + 2], h)
             out[i + 1] = q
         return out
 

@@ -58,7 +58,7 @@ from matplotlib.patches import Polygon
 
 from ..exceptions import OutputError, SingularPrimitive
 from ..files import check_output_file, write_output
-from ..model import FloatingArm, is_planar_arm
+from ..model import FloatingArm, is_planar_arm, rotation_angle
 from ..planfile.format import Plan
 from ..planfile.read import (
     as_plan,
@@ -494,7 +494,7 @@ def figure_base_attitude(plan: Plan, arm: FloatingArm, path: Path, dpi: int) -> 
     ax.set_xlim(plan.time[0], plan.time[-1] if plan.time[-1] > plan.time[0] else plan.time[0] + 1.0)
     ax.grid(True, alpha=0.3)
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=9)
-    error = float(np.linalg.norm(pin.log3(plan.base_rotation.T @ pin.exp3(np.radians(turned[-1])))))
+    error = rotation_angle(plan.base_rotation, pin.exp3(np.radians(turned[-1])))
     fig.suptitle(f"Base attitude turned by the arm's motion (final error {error:.3g} rad)", fontsize=12)
     return _save(fig, path, dpi)
 
@@ -506,7 +506,7 @@ def figure_pose_error(plan: Plan, arm: FloatingArm, path: Path, dpi: int) -> Pat
     angle = np.empty(plan.time.size)
     for i, phi in enumerate(plan.joints_path):  # the attitude is held: the frame's orientation in the base frame is the world's
         pin.framesForwardKinematics(arm.model, data, arm.configuration(phi))
-        angle[i] = np.linalg.norm(pin.log3(R_goal.T @ data.oMf[arm.ee_frame_id].rotation))
+        angle[i] = rotation_angle(R_goal, data.oMf[arm.ee_frame_id].rotation)
     distance = np.linalg.norm(plan.end_effector_path - plan.goal, axis=1)
     fig = _new_figure(10.0, 5.5)
     ax = fig.subplots()

@@ -42,7 +42,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from ..model import joint_error
+from ..model import joint_error, rotation_angle
 from .context import SearchContext
 from .optimal import _arm_key, cached, chain_for, colliding_pairs
 
@@ -120,11 +120,6 @@ def loop_optimizer_for(ctx: SearchContext, pairs: frozenset[int] = frozenset()):
     return cached(key, build)
 
 
-def rotation_angle(R_a: np.ndarray, R_b: np.ndarray) -> float:
-    """Angle of ``R_a^T R_b`` [rad]."""
-    return float(np.linalg.norm(pin.log3(R_a.T @ R_b)))
-
-
 def plan_manoeuvre(ctx: SearchContext, deadline: float | None = None) -> ManoeuvreOutcome:
     """Find and check the loop of a manoeuvre (module docstring)."""
     problem = ctx.problem
@@ -138,13 +133,14 @@ def plan_manoeuvre(ctx: SearchContext, deadline: float | None = None) -> Manoeuv
     optimizer = loop_optimizer_for(ctx)
     rotation = pin.log3(R_cmd)
     theta = float(np.linalg.norm(rotation))
+    F = optimizer.curvature(phi0) if theta > 0 else None  # at the start: every run of every split starts there
     if theta > 0:
-        first = optimizer.circle_guesses(optimizer.curvature(phi0), rotation, 1)
+        first = optimizer.circle_guesses(F, rotation, 1)
         outcome.isoperimetric_arc = 2.0 * math.sqrt(math.pi * theta / first[0][2]) if first else None
     why: list[str] = []
     closed = joint_error(phi0, phi1) == 0.0
     for repeat in SPLITS if closed and theta > 0 else (1,):
-        if _attempt(ctx, outcome, rotation / repeat, repeat, deadline, why):
+        if _attempt(ctx, outcome, rotation / repeat, repeat, F, deadline, why):
             outcome.reached, outcome.reason = True, ""
             return outcome
         if deadline is not None and time.perf_counter() > deadline:
@@ -164,9 +160,11 @@ def _stay(ctx: SearchContext, outcome: ManoeuvreOutcome) -> None:
     outcome.rotation_error = rotation_angle(problem.base_rotation, np.eye(3))
 
 
-def _attempt(ctx: SearchContext, outcome: ManoeuvreOutcome, rotation: np.ndarray, repeat: int, deadline: float | None, why: list[str]) -> bool:
+def _attempt(ctx: SearchContext, outcome: ManoeuvreOutcome, rotation: np.ndarray, repeat: int, F: np.ndarray | None,
+             deadline: float | None, why: list[str]) -> bool:
     """Solve and check one loop turning the base by ``rotation`` (a rotation vector [rad]), the plan being it run
-    ``repeat`` times; True when it reaches (``outcome`` then holds it), else the reasons are added to ``why``."""
+    ``repeat`` times (``F``: the curvature at the start, :meth:`LoopOptimizer.curvature`; None for no turn); True
+    when it reaches (``outcome`` then holds it), else the reasons are added to ``why``."""
     problem, options = ctx.problem, ctx.options
     arm, phi0, phi1 = problem.arm, problem.start, problem.goal_joints
     stages = outcome.stages
@@ -178,7 +176,6 @@ def _attempt(ctx: SearchContext, outcome: ManoeuvreOutcome, rotation: np.ndarray
     lower = np.where(np.isfinite(arm.lower), arm.lower + margin + LIMIT_SLACK, -1e19)
     upper = np.where(np.isfinite(arm.upper), arm.upper - margin - LIMIT_SLACK, 1e19)
     line = [("line", np.zeros((2 * optimizer.K, arm.n)))] if joint_error(phi0, phi1) > 0 else []
-    F = optimizer.curvature(phi0) if theta > 0 else None
     run = f" ({repeat} runs of a loop of {math.degrees(theta):.3g} deg)" if repeat > 1 else ""
     accuracy = ACCURACY_SHARE * _rotation_target(ctx) / repeat  # of one run's integration [rad]: k runs add k errors
 
@@ -244,9 +241,9 @@ def _take(ctx: SearchContext, outcome: ManoeuvreOutcome, optimizer, solution, re
     phi0, delta = problem.start, problem.goal_joints - problem.start
     x = solution.x
     probes, _ = optimizer.path(x, phi0, delta, np.linspace(0.0, 1.0, STEP_PROBES + 1))
-    steps = np.abs(np.diff(probes, axis=0))
-    arc = float(np.linalg.norm(np.diff(probes, axis=0), axis=1).sum())
-    count = max(64, math.ceil(steps.max() * STEP_PROBES / problem.task.rollout.sample_spacing))
+    steps = np.diff(probes, axis=0)
+    arc = float(np.linalg.norm(steps, axis=1).sum())
+    count = max(64, math.ceil(np.abs(steps).max() * STEP_PROBES / problem.task.rollout.sample_spacing))
     s = np.linspace(0.0, 1.0, count + 1)
     joints, slopes = optimizer.path(x, phi0, delta, s)
     loop = optimizer.orientations(x, phi0, delta, s)

@@ -30,6 +30,7 @@ import dataclasses
 import numpy as np
 import pinocchio as pin
 
+from ..model import rotation_angle
 from ..problem import Problem
 from .ik import IK_DAMPING, IK_STEP_LIMIT, ik_bounds
 
@@ -41,25 +42,26 @@ POSE_IK_STARTS = 16
 POSE_IK_ITERATIONS = 300
 
 
-def pose_jacobian(problem: Problem, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(p, R, J)`` at ``phi``: the end effector's world position [m] and orientation, and ``[J*; J_w]`` (6, n)."""
+def pose_jacobian(problem: Problem, phi: np.ndarray, data: pin.Data | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(p, R, J)`` at ``phi``: the end effector's world position ``c_0 + p_ee - c`` [m] and orientation, and
+    ``[J*; J_w]`` (6, n), from one pass of Pinocchio (on ``data``, the arm's, or a new one)."""
     arm = problem.arm
-    data = arm.create_data()
+    data = arm.create_data() if data is None else data
     q = arm.configuration(phi)
     pin.computeJointJacobians(arm.model, data, q)
     pin.updateFramePlacements(arm.model, data)
     cols = list(arm.v_index)
     J = pin.getFrameJacobian(arm.model, data, arm.ee_frame_id, pin.LOCAL_WORLD_ALIGNED)[:, cols]
     J[:3] -= pin.jacobianCenterOfMass(arm.model, data, q, False)[:, cols]
-    R = data.oMf[arm.ee_frame_id].rotation.copy()
-    p = problem.rollout.ee_and_base_in_world(phi)[0]
-    return p, R, J
+    placement = data.oMf[arm.ee_frame_id]
+    p = problem.rollout.com_world + placement.translation - data.com[0]  # the CoM fixed, the base at identity
+    return p, placement.rotation.copy(), J
 
 
 def pose_error(problem: Problem, phi: np.ndarray) -> tuple[float, float]:
     """End-effector distance [m] and orientation angle [rad] to the pose goal at ``phi``."""
     p, R, _ = pose_jacobian(problem, phi)
-    return float(np.linalg.norm(problem.goal - p)), float(np.linalg.norm(pin.log3(problem.goal_rotation @ R.T)))
+    return float(np.linalg.norm(problem.goal - p)), rotation_angle(problem.goal_rotation, R)
 
 
 def solve_pose_ik(problem: Problem, rng: np.random.Generator, starts: int = POSE_IK_STARTS,
@@ -69,10 +71,11 @@ def solve_pose_ik(problem: Problem, rng: np.random.Generator, starts: int = POSE
     lower, upper = ik_bounds(arm, problem.start, margin)
     tolerance = 0.01 * problem.tolerance, 0.01 * problem.task.goal.orientation_tolerance
     found: list[np.ndarray] = []
+    data = arm.create_data()
     for k in range(starts):
         phi = np.clip(problem.start, lower, upper) if k == 0 else rng.uniform(lower, upper)
         for _ in range(iterations):
-            p, R, J = pose_jacobian(problem, phi)
+            p, R, J = pose_jacobian(problem, phi, data)
             turn = pin.log3(problem.goal_rotation @ R.T)
             if np.linalg.norm(problem.goal - p) <= tolerance[0] and np.linalg.norm(turn) <= tolerance[1]:
                 if not problem.collides(phi) and not any(np.allclose(phi, other, atol=1e-3) for other in found):
