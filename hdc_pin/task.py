@@ -26,12 +26,23 @@ from .options import CollisionOptions, PlannerOptions, RolloutOptions, SearchSpa
 from .robot import RobotSpec
 
 
+def check_rpy(key: str, rpy: Sequence[float]) -> list[float]:
+    """Roll, pitch, yaw [rad]: three finite numbers, each within a turn of 0 (``|angle| <= 2 pi``: beyond it a
+    value is a typo or 1e300, whose orientation would be the rounding's)."""
+    angles = check_vector(key, list(rpy), 3)
+    far = [i for i, v in enumerate(angles) if abs(v) > 2 * math.pi]
+    if far:
+        raise ScenarioError(key, f"{('roll', 'pitch', 'yaw')[far[0]]} is {angles[far[0]]:.6g} rad, more than a turn (2 pi): "
+                                 "give the orientation within a turn")
+    return angles
+
+
 def rpy_quaternion(rpy: Sequence[float], key: str = "goal.rpy") -> tuple[float, float, float, float]:
     """The unit quaternion (x, y, z, w) of roll-pitch-yaw ``rpy`` [rad] as in URDF: ``R = Rz(yaw) Ry(pitch) Rx(roll)``
     (Pinocchio's ``rpyToMatrix``; imported here only, so that loading a task stays light)."""
     import pinocchio as pin
 
-    rotation = pin.rpy.rpyToMatrix(*check_vector(key, list(rpy), 3))
+    rotation = pin.rpy.rpyToMatrix(*check_rpy(key, rpy))
     return tuple(float(v) for v in pin.Quaternion(rotation).coeffs())
 
 
@@ -74,7 +85,7 @@ class Goal:
             if self.position is not None or self.offset is not None:
                 raise ScenarioError("goal.base_rpy", "a manoeuvre with an end-effector goal is not supported: give base_rpy alone "
                                                      "or with goal.joints (the arm's end configuration)")
-            object.__setattr__(self, "base_rpy", tuple(check_vector("goal.base_rpy", self.base_rpy, 3)))
+            object.__setattr__(self, "base_rpy", tuple(check_rpy("goal.base_rpy", self.base_rpy)))
         elif sum(v is not None for v in (self.position, self.offset, self.joints)) != 1:
             raise ScenarioError("goal", "give exactly one of position, offset, joints or base_rpy")
         for name in ("position", "offset"):
@@ -149,7 +160,7 @@ class PlanningTask:
         """The same task as a manoeuvre to the base orientation ``rpy`` [rad] (:attr:`Goal.base_rpy`),
         the arm ending at ``joints`` (None: at its start); the tolerances are kept."""
         end = None if joints is None else tuple(check_vector("--target-joints", list(joints)))
-        goal = Goal(base_rpy=tuple(check_vector(key, list(rpy), 3)), joints=end, joint_tolerance=self.goal.joint_tolerance,
+        goal = Goal(base_rpy=tuple(check_rpy(key, rpy)), joints=end, joint_tolerance=self.goal.joint_tolerance,
                     base_tolerance=self.goal.base_tolerance)
         return replace(self, goal=goal, goal_key="--target-joints" if joints is not None else self.goal_key)
 

@@ -123,6 +123,7 @@ def test_bad_manoeuvres_exit_2(tmp_path, capfd, manoeuvre_plan):
         (["--base-rpy", "0,0,nan"], "--base-rpy"),
         (["--base-rpy", "0,0"], "--base-rpy"),
         (["--base-rpy", "0,0,3.14159265"], "half turn"),
+        (["--base-rpy", "0,0,1e300"], "--base-rpy: yaw is 1e+300 rad, more than a turn"),
         (["--base-rpy", "0,0,0.1", "--target", "1,1,0"], "a manoeuvre with an end-effector goal is not supported"),
     ], out)
     tight = scenario_variant(tmp_path, PAPER_SCENARIO, **{"[goal]\n": "[goal]\nbase_tolerance = 1e-4\n"})

@@ -112,6 +112,7 @@ def test_bad_pose_goals_exit_2(tmp_path, capfd, pose_plan):
     exit_2_each(capfd, plan, [
         (["--target-rpy", "0,nan,0"], "--target-rpy"),
         (["--target-rpy", "0,0"], "--target-rpy"),
+        (["--target-rpy", "1e308,0,0"], "--target-rpy: roll is 1e+308 rad, more than a turn"),
         (["--target-rpy", "0,0,1", "--base-rpy", "0,0,1"], "--target-rpy: a pose goal is a point and an orientation"),
     ], out)
     cases = {
