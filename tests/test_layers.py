@@ -35,7 +35,7 @@ LAYERS = (
     ("problem",),
     ("planfile.write",),
     ("search",),
-    ("planner",),
+    ("planner", "plan_result"),
     ("present",),
     ("reachability",),
     ("bench",),

@@ -201,3 +201,24 @@ def test_sensitivity_columns_from_a_first_segment(ur5):
     assert not tail[:, :3].any() and np.abs(full[:, :3]).max() > 1e-3
     moved = ur5.rollout.end_state([Segment(c, t + (1e-6 if k == 4 else 0.0)) for k, (c, t) in enumerate(zip(codes, x))]).ee_world
     np.testing.assert_allclose((moved - ur5.rollout.end_state([Segment(c, t) for c, t in zip(codes, x)]).ee_world) / 1e-6, full[:, 4], atol=1e-4)
+
+
+def test_an_elastic_re_solve_leaves_the_collisions_a_hard_one_cannot(ur5):
+    """A UR5 goal 5 cm away whose least-energy path sweeps the arm through the bus and itself (13
+    pairs): with their clearance rows held, IPOPT cannot leave the collisions from that path
+    (measured: Infeasible_Problem_Detected after 320 iterations); elastic, the same re-solve starts
+    feasible, pushes the slack to 0 and ends clear on the real geometry."""
+    from hdc_pin.search.optimal import colliding_pairs, optimizer_for
+
+    rng = np.random.default_rng(7)
+    u = rng.normal(size=3)
+    goal = ur5.with_goal(ur5.rollout.ee_start_world + 0.05 * u / np.linalg.norm(u))
+    optimizer = optimizer_for(goal, goal.task.planner, 16)
+    free = optimizer.solve(goal.start, goal.goal, active_pairs=())
+    close = colliding_pairs(goal, free.dense(8))
+    assert free.success and len(close) >= 5
+    hard = optimizer.solve(goal.start, goal.goal, guess=free, active_pairs=close)
+    assert not hard.success and hard.violation > 1e-3, hard.failure()
+    elastic = optimizer.solve(goal.start, goal.goal, guess=free, active_pairs=close, elastic=True)
+    assert elastic.success and elastic.violation <= 1e-8, elastic.failure()
+    assert elastic.goal_error <= 1e-6 and not colliding_pairs(goal, elastic.dense(8))

@@ -50,6 +50,9 @@ GOAL_TOL = 1e-6
 MAX_CHORD = 1.0
 #: IPOPT stops a solve after this long [s] (a solve that has not converged by then rarely does).
 MAX_WALL_TIME = 20.0
+#: Cost per unit slack of an elastic solve's clearance rows (:meth:`HermiteOptimizer.solve`), and the
+#: slack's start beyond what the guess needs [row units: the super-ellipsoid's 1, or m^2].
+ELASTIC_WEIGHT, ELASTIC_START = 1e4, 1e-3
 #: Gauss-Legendre 3-point rule on [0, 1]: (node, weight).
 GAUSS_3 = ((0.5 - 0.1 * 15**0.5, 5 / 18), (0.5, 8 / 18), (0.5 + 0.1 * 15**0.5, 5 / 18))
 
@@ -162,7 +165,8 @@ class HermiteOptimizer:
         scale = float(np.median([np.linalg.norm(self.chain.coupling(rng.uniform(lo, hi))) for _ in range(16)]))
         X = ca.SX.sym("X", n, N)  # phi_1 .. phi_N
         V = ca.SX.sym("V", n, N + 1)  # v_0 .. v_N
-        P = ca.SX.sym("P", 2 * n + 4)  # start, target r*, a joint goal, its penalty weight
+        P = ca.SX.sym("P", 2 * n + 5)  # start, target r*, a joint goal, its penalty weight, the slack's weight
+        slack = ca.SX.sym("slack")  # elastic clearance: every held row may fall short by it (0 but in solve(elastic=True))
         knots = ca.horzcat(P[:n], X)
         h = 1.0 / N
         g, energy, chords, middles = [], 0, [], []
@@ -180,6 +184,7 @@ class HermiteOptimizer:
             chords.append(p1 - p0)
         g.append(self.chain.f_r(knots[:, N]) - P[n : n + 3])
         energy += P[2 * n + 3] * ca.sumsqr(knots[:, N] - P[n + 3 : 2 * n + 3])  # 0 but in a joint goal's first solve
+        energy += P[2 * n + 4] * slack
         self._equalities = sum(int(e.numel()) for e in g)
         g += chords + middles  # the middles' rows bound the cubic within the limits (a joint goal's solves hold them)
         self._clearances, self._clearance = 0, clearance
@@ -187,12 +192,12 @@ class HermiteOptimizer:
             for k in range(1, N + 1):
                 rows = clearance(knots[:, k])
                 self._clearances += int(rows.numel())
-                g.append(rows)
+                g.append(rows + slack)
         opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.tol": tol,
                 "ipopt.constr_viol_tol": tol, "ipopt.max_iter": max_iter, "ipopt.max_wall_time": float(max_wall_time)}  # fmt: skip
         if hessian == "limited-memory":
             opts["ipopt.hessian_approximation"] = "limited-memory"
-        nlp = {"x": ca.vertcat(ca.vec(X), ca.vec(V)), "p": P, "f": energy, "g": ca.vertcat(*g)}
+        nlp = {"x": ca.vertcat(ca.vec(X), ca.vec(V), slack), "p": P, "f": energy, "g": ca.vertcat(*g)}
         self.solver = ca.nlpsol("hermite", "ipopt", nlp, opts)
         self.build_time = time.perf_counter() - t0
 
@@ -215,6 +220,7 @@ class HermiteOptimizer:
         active_pairs: Collection[int] | None = None,
         goal_joints: np.ndarray | None = None,
         penalty: float = 0.0,
+        elastic: bool = False,
     ) -> HermitePath:
         """Optimise from ``start`` (n,) to the world point ``goal`` (3,), or to the joints ``goal_joints``.
 
@@ -227,6 +233,10 @@ class HermiteOptimizer:
                 as they are), or None (a straight line to an IK solution).
             active_pairs: The collision pairs (indices in the checker's ``collisionPairs``) whose
                 clearance rows hold; None: every pair's. Without clearance rows: ignored.
+            elastic: The held clearance rows may fall short by a slack ``sigma >= 0`` that costs
+                :data:`ELASTIC_WEIGHT` ``sigma`` (an exact penalty): a guess that collides is then a
+                feasible start, which the restoration phase of IPOPT often is not; the path counts
+                only with ``sigma`` at 0 (``<= GOAL_TOL``).
         """
         n, N = self.arm.n, self.intervals
         start = np.asarray(start, dtype=float)
@@ -248,15 +258,19 @@ class HermiteOptimizer:
             path = np.clip(path, self.lower, self.upper)
             path[0] = start
             rates = np.gradient(path, 1.0 / N, axis=0)
-        x0 = np.concatenate([path[1:].ravel(), rates.ravel()])
         v_max = self.max_chord / (1.0 / N)  # a knot rate moves no joint more than a chord in one interval
-        lbx = np.concatenate([np.tile(self.lower, N), np.full(n * (N + 1), -v_max)])
-        ubx = np.concatenate([np.tile(self.upper, N), np.full(n * (N + 1), v_max)])
+        lbx = np.concatenate([np.tile(self.lower, N), np.full(n * (N + 1), -v_max), [0.0]])
+        ubx = np.concatenate([np.tile(self.upper, N), np.full(n * (N + 1), v_max), [np.inf if elastic else 0.0]])
         t0 = time.perf_counter()
         # a clearance the start already misses (the sphere cover is coarser than the geometry) may not get worse
         relaxed = np.zeros(0) if self._clearance is None else np.minimum(0.0, np.asarray(self._clearance(start)).ravel())
         if self._clearance is not None and active_pairs is not None:
             relaxed = np.where(np.isin(self._clearance.pairs, list(active_pairs)), relaxed, -np.inf)
+        sigma = 0.0
+        if elastic and relaxed.size:  # the slack starts where the guess's knots hold every held row
+            rows = np.stack([np.asarray(self._clearance(phi)).ravel() for phi in path[1:]])
+            sigma = float(max(0.0, np.max(relaxed - rows))) + ELASTIC_START
+        x0 = np.concatenate([path[1:].ravel(), rates.ravel(), [sigma]])
         # the middles free (-inf, inf) but for a joint goal, whose loops swing to the limits between knots
         low, high = (self.lower, self.upper) if goal_joints is not None else (np.full(n, -np.inf), np.full(n, np.inf))
         lbg = np.concatenate([np.zeros(self._equalities), np.full(n * N, -self.max_chord), np.tile(low, N), np.tile(relaxed, N)])
@@ -267,19 +281,20 @@ class HermiteOptimizer:
                 last = slice(n * (N - 1), n * N)
                 lbx[last] = ubx[last] = x0[last] = goal_joints
         goal_q = np.zeros(n) if goal_joints is None else goal_joints
-        sol = self.solver(x0=x0, p=np.concatenate([start, target, goal_q, [penalty]]), lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        weight = ELASTIC_WEIGHT if elastic else 0.0
+        sol = self.solver(x0=x0, p=np.concatenate([start, target, goal_q, [penalty, weight]]), lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
         stats = self.solver.stats()
         x = np.asarray(sol["x"]).ravel()
         joints = np.vstack([start, x[: n * N].reshape(N, n)])
-        rates = x[n * N :].reshape(N + 1, n)
+        rates, sigma = x[n * N : -1].reshape(N + 1, n), float(x[-1])
         error = float(np.linalg.norm(c0 + self.chain.r_value(joints[-1]) - goal))
         dense = hermite_dense(joints, rates, 8)
         arc = float(np.linalg.norm(np.diff(dense, axis=0), axis=1).sum())
         # a joint goal: the joints' error decides (the end effector's goal is theirs)
         missed = error if goal_joints is None else joint_error(joints[-1], goal_joints)
-        success = stats["return_status"] == "Solve_Succeeded" and missed <= GOAL_TOL
         g = np.asarray(sol["g"]).ravel()
-        violation = float(max(0.0, np.max(lbg - g, initial=0.0), np.max(g - ubg, initial=0.0)))
+        violation = float(max(0.0, sigma, np.max(lbg - g, initial=0.0), np.max(g - ubg, initial=0.0)))
+        success = stats["return_status"] == "Solve_Succeeded" and missed <= GOAL_TOL and sigma <= GOAL_TOL
         return HermitePath(
             success, joints, rates, arc, stats["return_status"], int(stats["iter_count"]), time.perf_counter() - t0, error, violation
         )

@@ -26,7 +26,19 @@ collision margin plus :data:`CLEARANCE_SAFETY`), but holds only the rows of
 the pairs that need them: the first solve holds none; the optimised path is
 checked on the real geometry (:data:`CLEARANCE_SAMPLES` per interval); the
 pairs it brings too close are activated and the optimiser runs again from
-its last path, up to :data:`CLEARANCE_ROUNDS` times. Holding every pair at
+its last path, up to :data:`CLEARANCE_ROUNDS` times. When such a re-solve
+fails, IPOPT could not leave the collisions (a UR5 goal 5 cm away, whose
+least-energy path swept the arm through 13 pairs, ended
+``Infeasible_Problem_Detected`` after 320 iterations, 8.4 s): it is solved
+again *elastically* (:meth:`HermiteOptimizer.solve`, ``elastic``), the held
+rows allowed to fall short by a slack that the objective charges for, so the
+colliding path is a feasible start and IPOPT pushes the slack to 0 (that
+goal: 63 iterations, 1.8 s). When the slack stays above 0 (a link would have
+to go round an obstacle), the elastic solve starts again from the straight
+line to an IK solution. The elastic solve is the fallback, not the first
+try: the hard re-solve, where it converges, gave the paths the stage was
+measured on (UR5 random target 1: elastic first, the receding realisation
+ended 8.1 cm from the goal instead of 2.5 cm). Holding every pair at
 once made IPOPT stop at its iteration limit (measured on the UR5, +x 12 cm:
 500 iterations, 44 s); one or two pairs converge. Either way the realised
 path is checked on the real geometry, and refused with the pair if it comes
@@ -80,6 +92,8 @@ class OptimalOutcome:
         stages: Wall time of each stage [s]: ``optimiser``, ``realisation``, ``polish``.
         reason: Why it missed (empty when reached).
         intervals: The optimiser's intervals of the last attempt.
+        closest: When none reached: the feasible (limits, collisions) realised sequence that ended
+            nearest the goal, at ``closest_error`` [m] (empty: none was feasible).
     """
 
     segments: list[Segment] = field(default_factory=list)
@@ -88,6 +102,8 @@ class OptimalOutcome:
     stages: dict = field(default_factory=dict)
     reason: str = ""
     intervals: int = 0
+    closest: list[Segment] = field(default_factory=list)
+    closest_error: float = float("inf")
 
 
 #: Optimisers built in this process, by arm and settings (building one takes seconds; the
@@ -192,7 +208,13 @@ def solve_clear(
         if not close or close <= held:
             return path, held, close
         held |= close
-        path = optimizer.solve(phi0, goal, guess=path, active_pairs=held, goal_joints=joints)
+        colliding = path
+        path = optimizer.solve(phi0, goal, guess=colliding, active_pairs=held, goal_joints=joints)
+        # IPOPT could not leave the collisions: elastic, from the colliding path, then from the straight line
+        for start_from in (colliding, None):
+            if path.success:
+                break
+            path = optimizer.solve(phi0, goal, guess=start_from, active_pairs=held, goal_joints=joints, elastic=True)
     return path, held, colliding_pairs(problem, path.dense(CLEARANCE_SAMPLES)) if path.success else set()
 
 
@@ -266,6 +288,8 @@ def plan_optimal(ctx: SearchContext, deadline: float | None = None) -> OptimalOu
             j = int(np.argmin(problem.arm.limit_margin(e.joints)))
             outcome.reason = f"the realised path comes within {max(e.margin, 0.0):.4f} rad of a limit of {problem.arm.joint_names[j]}"
         else:
+            if ctx.feasible(e) and e.error < outcome.closest_error:  # feasible, only short: the steering may go on from it
+                outcome.closest, outcome.closest_error = segments, float(e.error)
             outcome.reason = (
                 f"the realisation ends {e.error:.3g} m from the goal (it strayed {tracked.deviation:.3g} rad from the "
                 f"optimised path of {intervals} intervals)"
