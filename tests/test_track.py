@@ -222,3 +222,20 @@ def test_an_elastic_re_solve_leaves_the_collisions_a_hard_one_cannot(ur5):
     elastic = optimizer.solve(goal.start, goal.goal, guess=free, active_pairs=close, elastic=True)
     assert elastic.success and elastic.violation <= 1e-8, elastic.failure()
     assert elastic.goal_error <= 1e-6 and not colliding_pairs(goal, elastic.dense(8))
+
+
+def test_the_damped_polish_alone_closes_a_sequence_that_ends_short(ur5):
+    """With no Gauss-Newton step (``iterations=0``), the damped steps on a Broyden-updated Jacobian
+    (``damped=True``) bring a tracked UR5 sequence whose goal is 5 mm beyond its end onto the goal,
+    within the limits' margin, and every segment stays a primitive's (verify: reactionless)."""
+    knots = reactionless_path(ur5, [1, 2, 3], 1.0)
+    end = ur5.rollout.ee_and_base_in_world(knots[-1])[0]
+    tracked = track_path(ur5.with_goal(end), knots[::10])
+    problem = ur5.with_goal(tracked.end.ee_world + np.array([0.003, -0.003, 0.0025]))
+    target = 0.5 * problem.tolerance
+    stalled = polish_sequence(problem, tracked.segments, target=target, limit_margin=0.005, iterations=0)
+    assert np.linalg.norm(stalled.end.ee_world - problem.goal) > 4e-3  # nothing moved without the damped steps
+    polished = polish_sequence(problem, tracked.segments, target=target, limit_margin=0.005, iterations=0, damped=True)
+    assert np.linalg.norm(polished.end.ee_world - problem.goal) <= target
+    assert polished.end.margin >= 0.005
+    assert polished.damped_steps > 0 and replay_plan_of(problem, polished.segments) <= 1e-8

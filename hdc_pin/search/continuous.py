@@ -114,7 +114,9 @@ def plan_continuous(ctx: SearchContext, deadline: float | None = None) -> Contin
             break
         outcome.intervals = intervals
         # a joint goal's path is long (bracket motion): a finer solve starts from the coarser converged one
-        _, path, _, still_close = timed_solve(problem, options, intervals, stages, guess=converged if goal_joints is not None else None)
+        _, path, _, still_close = timed_solve(
+            problem, options, intervals, stages, guess=converged if goal_joints is not None else None, deadline=deadline
+        )
         t1 = time.perf_counter()
         if not path.success:
             why.append(f"the trajectory optimiser did not converge at {intervals} intervals ({path.failure()})")

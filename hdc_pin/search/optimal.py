@@ -10,7 +10,9 @@
    the path's increment, in :data:`STRETCHES` stretches, the optimiser
    solving again from where the primitives got before each stretch.
 3. **Polish** (:func:`hdc_pin.search.track.polish_sequence`): the durations
-   moved to the goal (the last ones first), then the arc shortened there.
+   moved to the goal (the last ones first; damped steps in all of them where
+   Gauss-Newton stalls, and without those where they bring the path too
+   close to a collision), then the arc shortened there.
 
 The plan is then checked as any other, at the task's own rollout, from the
 start: goal within the target, joint-limit margin, collisions
@@ -185,13 +187,15 @@ def colliding_pairs(problem: Problem, joints: np.ndarray) -> set[int]:
 
 
 def solve_clear(
-    problem: Problem, optimizer, start: np.ndarray | None = None, guess=None, held: Collection[int] = ()
+    problem: Problem, optimizer, start: np.ndarray | None = None, guess=None, held: Collection[int] = (),
+    deadline: float | None = None,
 ) -> tuple[object, set[int], set[int]]:
     """The optimiser's path to the goal, re-solved with the clearance of the pairs it brings too close
     held (module docstring), from the problem's start or from the joints ``start`` (the goal then
     taken in the base frame there, :meth:`HermiteOptimizer.com`), from ``guess`` (None: the straight
     line to an IK solution), with the pairs ``held`` held from the first solve. Returns the last path,
-    the pairs held and the pairs still too close along it."""
+    the pairs held and the pairs still too close along it. Past ``deadline`` (``time.perf_counter()``)
+    no elastic re-solve is started."""
     phi0 = problem.start if start is None else np.asarray(start, dtype=float)
     goal = problem.goal if start is None else problem.goal + optimizer.com(phi0) - optimizer.com(problem.start)
     held, joints = set(held), problem.goal_joints  # a joint goal is the same from any start
@@ -212,20 +216,20 @@ def solve_clear(
         path = optimizer.solve(phi0, goal, guess=colliding, active_pairs=held, goal_joints=joints)
         # IPOPT could not leave the collisions: elastic, from the colliding path, then from the straight line
         for start_from in (colliding, None):
-            if path.success:
+            if path.success or (deadline is not None and time.perf_counter() > deadline):
                 break
             path = optimizer.solve(phi0, goal, guess=start_from, active_pairs=held, goal_joints=joints, elastic=True)
     return path, held, colliding_pairs(problem, path.dense(CLEARANCE_SAMPLES)) if path.success else set()
 
 
 def timed_solve(
-    problem: Problem, options: PlannerOptions, intervals: int, stages: dict, guess=None
+    problem: Problem, options: PlannerOptions, intervals: int, stages: dict, guess=None, deadline: float | None = None
 ) -> tuple[object, object, set[int], set[int]]:
     """:func:`solve_clear` from the start at ``intervals`` (from ``guess``, a path, if given), its wall
     time added to ``stages["optimiser"]``: the optimiser, the path, the pairs held and those still too close."""
     t0 = time.perf_counter()
     optimizer = optimizer_for(problem, options, intervals)
-    path, held, still_close = solve_clear(problem, optimizer, guess=guess)
+    path, held, still_close = solve_clear(problem, optimizer, guess=guess, deadline=deadline)
     stages["optimiser"] = stages.get("optimiser", 0.0) + (time.perf_counter() - t0)
     return optimizer, path, held, still_close
 
@@ -241,7 +245,7 @@ def plan_optimal(ctx: SearchContext, deadline: float | None = None) -> OptimalOu
             outcome.reason = outcome.reason or "the time limit was reached in the optimal stage"
             break
         outcome.intervals = intervals
-        optimizer, path, held, still_close = timed_solve(problem, options, intervals, stages)
+        optimizer, path, held, still_close = timed_solve(problem, options, intervals, stages, deadline=deadline)
         t1 = time.perf_counter()
         if not path.success:
             outcome.reason = f"the trajectory optimiser did not converge at {intervals} intervals ({path.failure()})"
@@ -251,7 +255,7 @@ def plan_optimal(ctx: SearchContext, deadline: float | None = None) -> OptimalOu
         def resolve(phi: np.ndarray, guess: np.ndarray) -> np.ndarray | None:
             if deadline is not None and time.perf_counter() > deadline:
                 return None
-            renewed = solve_clear(problem, optimizer, start=phi, guess=guess, held=held)[0]
+            renewed = solve_clear(problem, optimizer, start=phi, guess=guess, held=held, deadline=deadline)[0]
             return renewed.dense(KNOTS_PER_INTERVAL) if renewed.success else None
 
         knots = path.dense(KNOTS_PER_INTERVAL)
@@ -265,14 +269,20 @@ def plan_optimal(ctx: SearchContext, deadline: float | None = None) -> OptimalOu
             )
             intervals *= 2
             continue
-        polished = polish_sequence(
-            problem, tracked.segments, target=ctx.target, limit_margin=options.limit_margin, arc_iterations=ARC_ITERATIONS
-        )
+        # damped steps where Gauss-Newton stalls; they check no collision, so a path they bring too close is
+        # polished again without them (what the stage was measured on before)
+        for damped in (True, False):
+            polished = polish_sequence(
+                problem, tracked.segments, target=ctx.target, limit_margin=options.limit_margin, arc_iterations=ARC_ITERATIONS,
+                damped=damped,
+            )
+            ctx.ledger.note("optimal_rollouts", polished.rollouts)
+            segments = [s for s in polished.segments if s.duration > 0]
+            e = ctx.answer(point_key([s.primitive for s in segments], [s.duration for s in segments]))
+            if e.first_collision is None or not polished.damped_steps:
+                break
         t3 = time.perf_counter()
         stages["polish"] = stages.get("polish", 0.0) + (t3 - t2)
-        ctx.ledger.note("optimal_rollouts", polished.rollouts)
-        segments = [s for s in polished.segments if s.duration > 0]
-        e = ctx.answer(point_key([s.primitive for s in segments], [s.duration for s in segments]))
         outcome.segments = segments
         if ctx.feasible(e) and e.error <= ctx.target:
             outcome.reached, outcome.reason = True, ""
