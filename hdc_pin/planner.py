@@ -190,10 +190,13 @@ def plan(
     handed = optimal is not None and bool(optimal.closest) and optimal.closest_error < nearest
     t0 = ctx.elapsed
     steered = _plan_long(ctx, tuple(optimal.closest) if handed else prefix, deadline, slots)
-    if handed and steered.reached and (deadline is None or time.perf_counter() < deadline):
-        other = _plan_long(ctx, prefix, deadline, slots)  # from the slot plan as before: the shorter plan is kept
-        if other.reached and other.arc < steered.arc:
-            steered = other
+    if handed and (deadline is None or time.perf_counter() < deadline):
+        other = _plan_long(ctx, prefix, deadline, slots)  # from the slot plan as before: the better plan is kept
+
+        def rank(r: PlanResult) -> tuple[bool, float]:  # reached first, then the shorter; else the nearer
+            return (not r.reached, r.arc if r.reached else r.error)
+
+        steered = min((steered, other), key=rank)
     stages["steering"] = ctx.elapsed - t0
     extras = {"stages": stages}
     if optimal is not None:
