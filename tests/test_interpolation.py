@@ -16,7 +16,7 @@ import json
 import numpy as np
 import pinocchio as pin
 import pytest
-from conftest import PAPER_START, exit_2
+from conftest import PAPER_START, exit_2, exit_2_each
 from scipy.integrate import quad
 
 from hdc_pin.cli import main
@@ -175,7 +175,7 @@ def test_export_chooses_the_sparsest_spacing_that_holds_the_bound(timed, tmp_pat
 
 
 def test_verify_bad_controller_options(timed, planar_plan, capfd):
-    for flags, message in (
+    exit_2_each(capfd, ["verify", timed], [
         (["--interpolation", "spline"], "--interpolation: unknown interpolation 'spline'; known: linear, cubic, quintic"),
         (["--interpolation", "linear", "--rate", "0"], "--rate: must be a finite number > 0"),
         (["--interpolation", "linear", "--rate", "nan"], "--rate: must be a finite number > 0"),
@@ -184,8 +184,7 @@ def test_verify_bad_controller_options(timed, planar_plan, capfd):
         (["--interpolation", "linear", "--point-spacing", "nan"], "--point-spacing: must be a finite number > 0"),
         (["--rate", "100"], "--rate: needs --interpolation"),
         (["--point-spacing", "1"], "--point-spacing: needs --interpolation"),
-    ):
-        exit_2(capfd, ["verify", timed, *flags], message)
+    ])
     exit_2(capfd, ["verify", planar_plan, "--interpolation", "cubic"], "not timed under joint limits; run 'hdc-pin retime'")
     capfd.readouterr()
     assert main(["verify", str(planar_plan), "--interpolation", "cubic"]) == 2

@@ -16,7 +16,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 import yaml
-from conftest import ROOT, exit_2, simulate_plan, snapshot
+from conftest import ROOT, exit_2, exit_2_each, simulate_plan, snapshot
 from rosbags.interfaces import QosDurability, QosReliability
 from rosbags.rosbag2 import Reader
 
@@ -151,7 +151,7 @@ def test_bag_bad_outputs_and_options(timed_plans, tmp_path, capfd, planar_plan):
     exit_2(capfd, bag + [out / "file" / "bag"], "is not a folder", out)
     exit_2(capfd, bag + [timed], "is an input file (the plan file)", out)
     exit_2(capfd, ["export", planar_plan, "--format", "rosbag2", "--out", out / "b"], "not timed under joint limits", out)
-    for flags, message in (
+    exit_2_each(capfd, bag + [out / "b"], [
         (["--interpolation", "spline"], "--interpolation: unknown interpolation 'spline'"),
         (["--rate", "0"], "--rate: must be a finite number > 0"),
         (["--rate", "nan"], "--rate: must be a finite number > 0"),
@@ -161,8 +161,7 @@ def test_bag_bad_outputs_and_options(timed_plans, tmp_path, capfd, planar_plan):
         (["--point-spacing", "0"], "--point-spacing: must be a finite number > 0"),
         (["--max-attitude-deviation", "-1"], "--max-attitude-deviation: must be a finite number >= 0"),
         (["--point-spacing", "2", "--interpolation", "linear"], "more than the bound 1e-06 rad"),
-    ):
-        exit_2(capfd, bag + [out / "b", *flags], message, out)
+    ], out)
     before = snapshot(out)
     assert main(["export", str(timed), "--format", "rosbag2", "--out", str(out / "b")]) == 0  # then it is written
     assert snapshot(out) != before and (out / "b" / "b.mcap").is_file()
