@@ -294,13 +294,13 @@ class _Sensitivity:
         return J
 
 
-def _damped_polish(x: np.ndarray, end: RolloutEnd, jacobian, roll, goal: np.ndarray, target: float, floor: float,
+def _damped_polish(x: np.ndarray, end: RolloutEnd, jacobian, roll, better, goal: np.ndarray, target: float,
                    iterations: int = LM_ITERATIONS, refresh: int = LM_REFRESH) -> tuple[np.ndarray, RolloutEnd, int]:  # fmt: skip
     """Levenberg-Marquardt steps ``dx = -J^T (J J^T + mu s I)^-1 r`` in every duration (``s`` the mean
     eigenvalue of ``J J^T``; ``mu`` raised tenfold on a refused step, lowered threefold on an accepted
     one), ``J`` updated by Broyden's rank-one rule after every trial step and recomputed every
-    ``refresh`` steps (or when no damping helps); a step may not bring the path closer to the limits
-    than ``floor`` [rad]. Where the Gauss-Newton step of :func:`polish_sequence` overshoots (the
+    ``refresh`` steps (or when no damping helps); a step is taken where ``better(trial_end, end)``
+    (:func:`polish_sequence`'s test of its own steps). Where the Gauss-Newton step of :func:`polish_sequence` overshoots (the
     Jacobian's smallest singular value 0.005-0.15 on a 617-segment UR5 realisation 4.7 mm short, where
     no halving lowered the error) these steps close it slowly but surely (that one: 0.49 mm, 4.0 s).
     Returns the durations, their rollout's end and the steps accepted."""
@@ -320,7 +320,7 @@ def _damped_polish(x: np.ndarray, end: RolloutEnd, jacobian, roll, goal: np.ndar
             step = -J.T @ np.linalg.solve(JJ + mu * scale * np.eye(3), r)
             trial = roll(x + step)
             J = J + np.outer(trial.ee_world - goal - r - J @ step, step) / float(step @ step)  # Broyden
-            if trial.singular is None and trial.margin >= floor and np.linalg.norm(trial.ee_world - goal) < np.linalg.norm(r):
+            if better(trial, end):
                 x, end, accepted, mu = x + step, trial, True, max(mu / 3.0, 1e-9)
                 taken += 1
                 break
@@ -371,7 +371,7 @@ def polish_sequence(
         iterations: Gauss-Newton steps towards the goal.
         arc_iterations: Steps that shorten the arc at the goal.
         eps: Finite-difference step of the transition matrices [rad].
-        damped: Where the Gauss-Newton steps stall short of ``target``, go on with damped steps in
+        damped: Where the Gauss-Newton steps stop short of ``target``, go on with damped steps in
             every duration (:func:`_damped_polish`).
     """
     rollout = problem.rollout
@@ -387,6 +387,10 @@ def polish_sequence(
     def error(end: RolloutEnd) -> float:
         return float(np.linalg.norm(end.ee_world - problem.goal))
 
+    def better(trial: RolloutEnd, end: RolloutEnd) -> bool:
+        """Nearer the goal, not singular, no closer to the limits than ``limit_margin`` (or than ``end`` is)."""
+        return trial.singular is None and trial.margin >= min(limit_margin, end.margin) and error(trial) < error(end)
+
     end = roll(x)
     window = min(len(x), POLISH_WINDOW)
     for _ in range(iterations):
@@ -397,11 +401,10 @@ def polish_sequence(
         if J is None:
             break
         step = -J.T @ np.linalg.solve(J @ J.T + 1e-12 * np.eye(3), r)  # zero outside the window
-        floor = min(limit_margin, end.margin)
         for scale in (1.0, 0.5, 0.25, 0.125, 0.0625):
             trial = x + scale * step
             trial_end = roll(trial)
-            if trial_end.singular is None and trial_end.margin >= floor and error(trial_end) < error(end):
+            if better(trial_end, end):
                 x, end = trial, trial_end
                 break
         else:
@@ -409,8 +412,8 @@ def polish_sequence(
                 break
             window = min(len(x), 4 * window)
     damped_steps = 0
-    if damped and error(end) > target:  # Gauss-Newton stalled: damped steps on a Broyden-updated Jacobian
-        x, end, damped_steps = _damped_polish(x, end, lambda xs: jacobian(codes, xs), roll, problem.goal, target, min(limit_margin, end.margin))
+    if damped and error(end) > target:  # Gauss-Newton stopped short: damped steps on a Broyden-updated Jacobian
+        x, end, damped_steps = _damped_polish(x, end, lambda xs: jacobian(codes, xs), roll, better, problem.goal, target)
     if error(end) <= target and end.margin >= limit_margin:
         alpha = 0.05 * float(np.sum(np.abs(x))) / max(len(x), 1)
         for _ in range(arc_iterations):
