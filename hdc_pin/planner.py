@@ -181,7 +181,7 @@ def plan(
             prefix = tuple(Segment(p, t) for p, t in zip(slots.primitives, slots.durations) if p != 0 and t > 0.0)
     optimal = None
     if options.mode == "optimal" or (options.mode == "auto" and options.optimal):
-        optimal = plan_optimal(ctx, deadline)
+        optimal = plan_optimal(ctx, deadline if options.mode == "optimal" else _share(deadline, OPTIMAL_SHARE))
         stages.update(optimal.stages)
         if optimal.reached or options.mode == "optimal":
             return _optimal_result(ctx, optimal, stages)
@@ -371,6 +371,16 @@ def _fine_answer(ctx: SearchContext, c: tuple, x: np.ndarray) -> tuple[tuple, np
     better = ctx.answer(point_key(*polished))
     worse = not ctx.feasible(better) or (ctx.feasible(fine) and better.error >= fine.error)
     return (c, x) if worse else polished
+
+
+#: In ``auto``, the optimal stage before the steering has this fraction of the time left (under
+#: ``planner.max_time``): the steering may reach where the optimiser's paths lead nowhere.
+OPTIMAL_SHARE = 0.5
+
+
+def _share(deadline: float | None, fraction: float) -> float | None:
+    """The ``time.perf_counter()`` at ``fraction`` of the time left before ``deadline`` (None: none)."""
+    return None if deadline is None else (now := time.perf_counter()) + fraction * max(deadline - now, 0.0)
 
 
 #: Times a long plan whose full path fails its final check is cut there and steered on.

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import time
 from pathlib import Path
 
 import numpy as np
@@ -130,3 +131,26 @@ def test_the_optimiser_guess_tries_other_ik_starts_and_a_miss_gives_its_evidence
     far = optimizer.solve(problem.start, problem.goal + np.array([5.0, 0.0, 0.0]))
     assert not far.success and far.goal_error > 1.0 and far.violation > 0.1
     assert "largest constraint violation" in far.failure() and far.status in far.failure()
+
+
+def test_a_penalised_point_solve_starts_at_rest_and_closes_on_the_goal_as_its_weight_grows():
+    from hdc_pin.optimal.hermite import HermiteOptimizer
+
+    problem = Problem.from_scenario(PAPER_SCENARIO)
+    optimizer = HermiteOptimizer(problem.arm, intervals=8, limit_margin=0.02)
+    line = optimizer.solve(problem.start, problem.goal)
+    pulled, errors = None, []
+    for weight in (1e4, 1e6):
+        pulled = optimizer.solve(problem.start, problem.goal, guess=pulled, penalty=weight)
+        assert pulled.status == "Solve_Succeeded" and not pulled.success  # the goal is a penalty, not a row
+        residual = max(np.abs(optimizer.chain.coupling(p) @ v).max() for p, v in zip(pulled.joints, pulled.rates))
+        assert residual <= 1e-9  # every reactionless row holds
+        errors.append(pulled.goal_error)
+    # the least energy plus w d^2: d falls as 1/w, 2.3 m away at the start
+    assert 1e-5 < errors[0] < 1e-3 and errors[1] == pytest.approx(errors[0] / 100, rel=0.05)
+    fixed = optimizer.solve(problem.start, problem.goal, guess=pulled)
+    assert fixed.success and fixed.arc == pytest.approx(line.arc, rel=1e-6)
+    # a deadline already past stops IPOPT at its first iteration; the next solve without one is unaffected
+    stopped = optimizer.solve(problem.start, problem.goal, deadline=time.perf_counter() - 1.0)
+    assert stopped.status == "User_Requested_Stop" and stopped.iterations == 0 and not stopped.success
+    assert optimizer.solve(problem.start, problem.goal).success

@@ -239,3 +239,29 @@ def test_the_damped_polish_alone_closes_a_sequence_that_ends_short(ur5):
     assert np.linalg.norm(polished.end.ee_world - problem.goal) <= target
     assert polished.end.margin >= 0.005
     assert polished.damped_steps > 0 and replay_plan_of(problem, polished.segments) <= 1e-8
+
+
+def test_a_point_solve_falls_back_to_the_penalty_from_rest_where_the_line_fails():
+    """solve_point: the line's path where it converges; else the penalised solves of growing weight from
+    rest, each from the last, then the goal fixed from the last of them; the line's miss if that fails too."""
+    from types import SimpleNamespace
+
+    from hdc_pin.search.optimal import POINT_PENALTIES, solve_point
+
+    class Recording:
+        def __init__(self, line_converges: bool, fixed_converges: bool = True):
+            self.calls, self.line, self.fixed = [], line_converges, fixed_converges
+
+        def solve(self, start, goal, guess=None, active_pairs=None, penalty=0.0, deadline=None):
+            self.calls.append((guess, penalty, active_pairs))
+            converged = self.line if len(self.calls) == 1 else (penalty == 0 and self.fixed)
+            return SimpleNamespace(success=converged, name=len(self.calls))
+
+    start, goal = np.zeros(6), np.ones(3)
+    assert solve_point(easy := Recording(True), start, goal, held={3}).name == 1 and len(easy.calls) == 1
+    hard = Recording(False)
+    path = solve_point(hard, start, goal, held={3})
+    assert [c[1] for c in hard.calls] == [0.0, *POINT_PENALTIES, 0.0] and path.success
+    assert hard.calls[1][0] is None and all(hard.calls[k + 1][0].name == k + 1 for k in range(1, len(hard.calls) - 1))
+    assert all(c[2] == {3} for c in hard.calls)
+    assert solve_point(Recording(False, fixed_converges=False), start, goal).name == 1  # the line's miss, with its evidence

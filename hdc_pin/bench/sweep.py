@@ -18,7 +18,7 @@ from ..options import PlannerOptions
 from ..planfile.write import write_plan
 from ..planner import explain, plan
 from ..problem import Problem
-from ..search.optimal import optimizer_for, solve_clear
+from ..search.optimal import optimizer_for, solve_clear, solve_point
 
 #: The ten goal directions (docs/benchmarks.md) around the start end effector (normalised when used).
 SWEEP_DIRECTIONS = ((1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1), (1, 1, 1), (-1, -1, 1), (1, -1, 0), (-1, 1, 0))
@@ -58,8 +58,8 @@ def continuous_arc(result, goal: Problem, options: PlannerOptions) -> float | No
     if result.continuous_arc is not None:
         return result.continuous_arc
     optimizer = optimizer_for(goal, options, options.optimal_intervals)
-    # a joint goal's solve starts at rest, pulled by a penalty (solve_clear); a point's is the optimiser alone
-    path = solve_clear(goal, optimizer)[0] if goal.joint_goal else optimizer.solve(goal.start, goal.goal)
+    # a joint goal's solve starts at rest, pulled by a penalty (solve_clear); a point's is the optimiser alone, every pair held
+    path = solve_clear(goal, optimizer)[0] if goal.joint_goal else solve_point(optimizer, goal.start, goal.goal, held=None)
     return path.arc if path.success else None
 
 

@@ -41,6 +41,7 @@ from ..model import FloatingArm, joint_error
 from .clearance import ClearanceRows
 from .collocation import resample_path
 from .ik import solve_ik_starts
+from .stop import DeadlineStop
 from .symbolic import SymbolicArm, symbolic_arm
 
 #: A solution counts only if its end effector is this close to the goal [m].
@@ -165,7 +166,7 @@ class HermiteOptimizer:
         scale = float(np.median([np.linalg.norm(self.chain.coupling(rng.uniform(lo, hi))) for _ in range(16)]))
         X = ca.SX.sym("X", n, N)  # phi_1 .. phi_N
         V = ca.SX.sym("V", n, N + 1)  # v_0 .. v_N
-        P = ca.SX.sym("P", 2 * n + 5)  # start, target r*, a joint goal, its penalty weight, the slack's weight
+        P = ca.SX.sym("P", 2 * n + 6)  # start, target r*, a joint goal, its penalty weight, the slack's weight, the point's penalty
         slack = ca.SX.sym("slack")  # elastic clearance: every held row may fall short by it (0 but in solve(elastic=True))
         knots = ca.horzcat(P[:n], X)
         h = 1.0 / N
@@ -182,7 +183,9 @@ class HermiteOptimizer:
                 v = _hermite_rate(p0, p1, v0, v1, h, s_k)
                 energy += h * w_k * ca.sumsqr(v)
             chords.append(p1 - p0)
-        g.append(self.chain.f_r(knots[:, N]) - P[n : n + 3])
+        reach = self.chain.f_r(knots[:, N]) - P[n : n + 3]
+        g.append(reach)
+        energy += P[2 * n + 5] * ca.sumsqr(reach)  # 0 but in a point goal's penalised solve
         energy += P[2 * n + 3] * ca.sumsqr(knots[:, N] - P[n + 3 : 2 * n + 3])  # 0 but in a joint goal's first solve
         energy += P[2 * n + 4] * slack
         self._equalities = sum(int(e.numel()) for e in g)
@@ -193,11 +196,14 @@ class HermiteOptimizer:
                 rows = clearance(knots[:, k])
                 self._clearances += int(rows.numel())
                 g.append(rows + slack)
-        opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.tol": tol,
+        x = ca.vertcat(ca.vec(X), ca.vec(V), slack)
+        g = ca.vertcat(*g)
+        self._stop = DeadlineStop(x.numel(), g.numel(), P.numel())  # kept: the solver holds only a reference
+        opts = {"iteration_callback": self._stop, "ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.tol": tol,
                 "ipopt.constr_viol_tol": tol, "ipopt.max_iter": max_iter, "ipopt.max_wall_time": float(max_wall_time)}  # fmt: skip
         if hessian == "limited-memory":
             opts["ipopt.hessian_approximation"] = "limited-memory"
-        nlp = {"x": ca.vertcat(ca.vec(X), ca.vec(V), slack), "p": P, "f": energy, "g": ca.vertcat(*g)}
+        nlp = {"x": x, "p": P, "f": energy, "g": g}
         self.solver = ca.nlpsol("hermite", "ipopt", nlp, opts)
         self.build_time = time.perf_counter() - t0
 
@@ -221,6 +227,7 @@ class HermiteOptimizer:
         goal_joints: np.ndarray | None = None,
         penalty: float = 0.0,
         elastic: bool = False,
+        deadline: float | None = None,
     ) -> HermitePath:
         """Optimise from ``start`` (n,) to the world point ``goal`` (3,), or to the joints ``goal_joints``.
 
@@ -228,7 +235,9 @@ class HermiteOptimizer:
             goal_joints: (n,) a joint goal [rad]: the last knot is fixed there (its bounds) and the
                 end-effector rows are free (``goal`` is then where these joints put the end effector).
             penalty: With ``goal_joints``: the last knot is free instead, and ``penalty |phi_N -
-                goal_joints|^2`` is added to the energy (a first solve that starts feasible).
+                goal_joints|^2`` [1/rad^2] is added to the energy (a first solve that starts feasible).
+                Without: the end-effector rows are free, and ``penalty |c_0 + r(phi_N) - goal|^2``
+                [1/m^2] is added (the same, for a point goal; ``guess`` None then starts at rest).
             guess: A joint path (K, n) to start from, a previous solution (its knots and rates
                 as they are), or None (a straight line to an IK solution).
             active_pairs: The collision pairs (indices in the checker's ``collisionPairs``) whose
@@ -237,6 +246,8 @@ class HermiteOptimizer:
                 :data:`ELASTIC_WEIGHT` ``sigma`` (an exact penalty): a guess that collides is then a
                 feasible start, which the restoration phase of IPOPT often is not; the path counts
                 only with ``sigma`` at 0 (``<= GOAL_TOL``).
+            deadline: IPOPT stops at this ``time.perf_counter()`` (status ``User_Requested_Stop``;
+                :class:`~hdc_pin.optimal.stop.DeadlineStop`), or after ``max_wall_time``; None: the latter.
         """
         n, N = self.arm.n, self.intervals
         start = np.asarray(start, dtype=float)
@@ -249,7 +260,7 @@ class HermiteOptimizer:
         else:
             if guess is None:
                 if goal_joints is None:
-                    end = solve_ik_starts(self.chain, target, start, self.lower, self.upper)[0]
+                    end = start if penalty else solve_ik_starts(self.chain, target, start, self.lower, self.upper)[0]
                 else:  # penalised: at rest (feasible, the penalty pulls); else the straight line to the goal
                     end = start if penalty else goal_joints
                 path = start + np.linspace(0.0, 1.0, N + 1)[:, None] * (end - start)
@@ -275,14 +286,18 @@ class HermiteOptimizer:
         low, high = (self.lower, self.upper) if goal_joints is not None else (np.full(n, -np.inf), np.full(n, np.inf))
         lbg = np.concatenate([np.zeros(self._equalities), np.full(n * N, -self.max_chord), np.tile(low, N), np.tile(relaxed, N)])
         ubg = np.concatenate([np.zeros(self._equalities), np.full(n * N, self.max_chord), np.tile(high, N), np.full(self._clearances, np.inf)])
-        if goal_joints is not None:  # the end-effector rows (the last equalities) free; the last knot fixed at the goal
+        if goal_joints is not None or penalty:  # the end-effector rows (the last equalities) free
             lbg[self._equalities - 3 : self._equalities], ubg[self._equalities - 3 : self._equalities] = -np.inf, np.inf
+        if goal_joints is not None:  # the last knot fixed at the goal
             if not penalty:
                 last = slice(n * (N - 1), n * N)
                 lbx[last] = ubx[last] = x0[last] = goal_joints
         goal_q = np.zeros(n) if goal_joints is None else goal_joints
         weight = ELASTIC_WEIGHT if elastic else 0.0
-        sol = self.solver(x0=x0, p=np.concatenate([start, target, goal_q, [penalty, weight]]), lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        joint_weight, point_weight = (penalty, 0.0) if goal_joints is not None else (0.0, penalty)
+        p = np.concatenate([start, target, goal_q, [joint_weight, weight, point_weight]])
+        self._stop.deadline = deadline
+        sol = self.solver(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
         stats = self.solver.stats()
         x = np.asarray(sol["x"]).ravel()
         joints = np.vstack([start, x[: n * N].reshape(N, n)])

@@ -77,6 +77,9 @@ CLEARANCE_ROUNDS, CLEARANCE_SAMPLES = 3, 8
 #: Weight of ``|phi_N - goal_joints|^2`` [1/rad^2, energy units] in a joint goal's first solve, which
 #: starts at rest (feasible) with the last knot free; the second fixes it there from the first's path.
 JOINT_PENALTY = 1e4
+#: Weights [1/m^2, energy units] of a point goal's penalised solves (:func:`solve_point`), each from the
+#: last: where the straight line to an IK solution does not converge, from rest pulled to the goal.
+POINT_PENALTIES = (1e4, 1e6)
 #: RK4 steps per interval of the realiser's residual flow and of its Jacobian's. Building the
 #: flows dominates (Panda: 8.1 s for (32, 8), 2.8 s for (8, 2)); longer intervals chain the flow
 #: (:mod:`.continuous`, ``RK4_STEP``) instead of building a finer one.
@@ -186,6 +189,37 @@ def colliding_pairs(problem: Problem, joints: np.ndarray) -> set[int]:
     return found
 
 
+def solve_point(optimizer, start: np.ndarray, goal: np.ndarray, held: Collection[int] | None = (), deadline: float | None = None):
+    """The optimiser's path from the joints ``start`` to the point ``goal`` (in the optimiser's frame,
+    :meth:`HermiteOptimizer.com`) with the clearance of ``held`` held (None: every pair's), from the
+    straight line to an IK solution; where that does not converge, from rest, pulled to the goal by a
+    penalty of growing weight (:data:`POINT_PENALTIES`, each solve from the last), then fixed there.
+    Every solve stops at ``deadline`` (``time.perf_counter()``), and none starts past it.
+
+    From rest every row but the goal's holds, so IPOPT starts feasible and follows the least-energy
+    path as the penalty grows; from the line it starts off the reactionless rows and can end in their
+    local infeasibility. Measured on 32 random-configuration targets of 8 arms (16 intervals, no
+    clearance): the line converged on 23, the penalty on 26, one or the other on 27; of the 22 both
+    solved, the line's path was shorter on 5 (UR5: 1.36 against 2.45 rad), the penalty's on 3 (UR10:
+    9.15 against 9.63), the same on 14; so the line goes first."""
+    path = optimizer.solve(start, goal, active_pairs=held, deadline=deadline)
+    if path.success or _past(deadline):
+        return path
+    pulled = None
+    for weight in (*POINT_PENALTIES, 0.0):  # the last: the goal fixed
+        if _past(deadline):
+            return path
+        pulled = optimizer.solve(start, goal, guess=pulled, active_pairs=held, penalty=weight, deadline=deadline)
+    return pulled if pulled.success else path
+
+
+def _past(deadline: float | None) -> bool:
+    """``deadline`` (``time.perf_counter()``) is given and past."""
+    return deadline is not None and time.perf_counter() > deadline
+
+
+
+
 def solve_clear(
     problem: Problem, optimizer, start: np.ndarray | None = None, guess=None, held: Collection[int] = (),
     deadline: float | None = None,
@@ -193,16 +227,19 @@ def solve_clear(
     """The optimiser's path to the goal, re-solved with the clearance of the pairs it brings too close
     held (module docstring), from the problem's start or from the joints ``start`` (the goal then
     taken in the base frame there, :meth:`HermiteOptimizer.com`), from ``guess`` (None: the straight
-    line to an IK solution), with the pairs ``held`` held from the first solve. Returns the last path,
-    the pairs held and the pairs still too close along it. Past ``deadline`` (``time.perf_counter()``)
-    no elastic re-solve is started."""
+    line to an IK solution, :func:`solve_point`), with the pairs ``held`` held from the first solve.
+    Returns the last path, the pairs held and the pairs still too close along it. Every solve stops
+    at ``deadline`` (``time.perf_counter()``), and no elastic re-solve starts past it."""
     phi0 = problem.start if start is None else np.asarray(start, dtype=float)
     goal = problem.goal if start is None else problem.goal + optimizer.com(phi0) - optimizer.com(problem.start)
     held, joints = set(held), problem.goal_joints  # a joint goal is the same from any start
     if joints is not None and guess is None:  # from rest (feasible), pulled to the goal by a penalty first
-        first = optimizer.solve(phi0, goal, active_pairs=held, goal_joints=joints, penalty=JOINT_PENALTY)
+        first = optimizer.solve(phi0, goal, active_pairs=held, goal_joints=joints, penalty=JOINT_PENALTY, deadline=deadline)
         guess = first if first.status == "Solve_Succeeded" else None
-    path = optimizer.solve(phi0, goal, guess=guess, active_pairs=held, goal_joints=joints)
+    if joints is None and guess is None:
+        path = solve_point(optimizer, phi0, goal, held, deadline=deadline)
+    else:
+        path = optimizer.solve(phi0, goal, guess=guess, active_pairs=held, goal_joints=joints, deadline=deadline)
     if not optimizer.has_clearance:
         return path, held, set()
     for _ in range(CLEARANCE_ROUNDS):
@@ -213,12 +250,12 @@ def solve_clear(
             return path, held, close
         held |= close
         colliding = path
-        path = optimizer.solve(phi0, goal, guess=colliding, active_pairs=held, goal_joints=joints)
+        path = optimizer.solve(phi0, goal, guess=colliding, active_pairs=held, goal_joints=joints, deadline=deadline)
         # IPOPT could not leave the collisions: elastic, from the colliding path, then from the straight line
         for start_from in (colliding, None):
-            if path.success or (deadline is not None and time.perf_counter() > deadline):
+            if path.success or _past(deadline):
                 break
-            path = optimizer.solve(phi0, goal, guess=start_from, active_pairs=held, goal_joints=joints, elastic=True)
+            path = optimizer.solve(phi0, goal, guess=start_from, active_pairs=held, goal_joints=joints, elastic=True, deadline=deadline)
     return path, held, colliding_pairs(problem, path.dense(CLEARANCE_SAMPLES)) if path.success else set()
 
 
@@ -241,7 +278,7 @@ def plan_optimal(ctx: SearchContext, deadline: float | None = None) -> OptimalOu
     stages = outcome.stages
     intervals = options.optimal_intervals
     for _ in range(options.optimal_refinements + 1):
-        if deadline is not None and time.perf_counter() > deadline:
+        if _past(deadline):
             outcome.reason = outcome.reason or "the time limit was reached in the optimal stage"
             break
         outcome.intervals = intervals
@@ -253,7 +290,7 @@ def plan_optimal(ctx: SearchContext, deadline: float | None = None) -> OptimalOu
             continue
         outcome.continuous_arc = path.arc
         def resolve(phi: np.ndarray, guess: np.ndarray) -> np.ndarray | None:
-            if deadline is not None and time.perf_counter() > deadline:
+            if _past(deadline):
                 return None
             renewed = solve_clear(problem, optimizer, start=phi, guess=guess, held=held, deadline=deadline)[0]
             return renewed.dense(KNOTS_PER_INTERVAL) if renewed.success else None
