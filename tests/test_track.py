@@ -265,3 +265,31 @@ def test_a_point_solve_falls_back_to_the_penalty_from_rest_where_the_line_fails(
     assert hard.calls[1][0] is None and all(hard.calls[k + 1][0].name == k + 1 for k in range(1, len(hard.calls) - 1))
     assert all(c[2] == {3} for c in hard.calls)
     assert solve_point(Recording(False, fixed_converges=False), start, goal).name == 1  # the line's miss, with its evidence
+
+
+def test_a_miss_names_the_least_reactionless_direction_when_the_error_lies_along_it():
+    """bracket_evidence: J N's least singular direction at the last knot, named only when it is near singular
+    and most of the error left lies along it."""
+    from types import SimpleNamespace
+
+    from hdc_pin.search.optimal import bracket_evidence
+
+    # 4 joints, the held row moves only joint 4: the reactionless rates are joints 1-3, which move the end
+    # effector along x, y and (1e-4 m/rad only) z
+    chain = SimpleNamespace(
+        r_value=lambda phi: np.zeros(3),
+        coupling=lambda phi: np.array([[0.0, 0.0, 0.0, 2.0]]),
+        jacobian=lambda phi: np.array([[1.0, 0, 0, 0.3], [0, 0.8, 0, 0], [0, 0, 1e-4, 1.0]]),
+    )
+    optimizer = SimpleNamespace(chain=chain, com=lambda phi: np.zeros(3))
+    path = SimpleNamespace(joints=np.zeros((3, 4)))
+
+    def evidence(goal):
+        return bracket_evidence(SimpleNamespace(goal=np.asarray(goal, float), start=np.zeros(4)), optimizer, path)
+
+    text = evidence([0.01, 0.0, 0.05])
+    assert "98% of the error left" in text and "singular value 0.0001 m/rad against 1" in text and "bracket motion" in text
+    assert evidence([0.05, 0.0, 0.01]) == ""  # mostly along x, which the reactionless rates reach
+    assert evidence([0.0, 0.0, 0.0]) == ""
+    chain.jacobian = lambda phi: np.array([[1.0, 0, 0, 0], [0, 0.8, 0, 0], [0, 0, 0.5, 0]])
+    assert evidence([0.0, 0.0, 0.05]) == ""  # z reachable at first order: no evidence

@@ -259,6 +259,37 @@ def solve_clear(
     return path, held, colliding_pairs(problem, path.dense(CLEARANCE_SAMPLES)) if path.success else set()
 
 
+#: A miss's evidence names the end effector's least reactionless direction where its singular value is
+#: below ``NEAR_SINGULAR`` times the largest and more than ``BRACKET_SHARE`` of the error lies along it.
+NEAR_SINGULAR, BRACKET_SHARE = 1e-2, 0.5
+
+
+def bracket_evidence(problem: Problem, optimizer, path) -> str:
+    """Where the optimiser's last knot ``phi_N`` is short of the goal along the direction the reactionless
+    rates move the end effector least: ``; ...`` saying so with that singular value, else ``""``.
+
+    At ``phi_N`` the reactionless rates are ``N u`` (``N`` a basis of the null space of ``H_held``) and
+    move the end effector by ``J N u``. With ``J N = U S V^T``, the error ``e`` (from the last knot to
+    the goal, [m]) has the share ``|u_min . e| / |e|`` along ``u_min``, whose singular value ``s_min``
+    [m/rad] is the least: where it is near 0 and most of the error lies along it, no first-order
+    reactionless motion closes the error, only bracket motion (loops) does (UR10 random targets 1 and 2
+    at 16 intervals: ``s_min`` 3.4e-5 and 1.1e-5 against 0.18 and 0.15 m/rad, shares 84 % and 78 %)."""
+    chain, phi = optimizer.chain, path.joints[-1]
+    error = problem.goal - optimizer.com(problem.start) - chain.r_value(phi)
+    if not np.linalg.norm(error) > 0:
+        return ""
+    H = chain.coupling(phi)
+    null = np.linalg.svd(H)[2][np.linalg.matrix_rank(H):].T  # (n, n - rank) orthonormal null-space basis
+    U, S, _ = np.linalg.svd(chain.jacobian(phi) @ null, full_matrices=False)
+    share = abs(float(U[:, -1] @ error)) / float(np.linalg.norm(error))
+    if share <= BRACKET_SHARE or not S[-1] < NEAR_SINGULAR * S[0]:
+        return ""
+    return (
+        f"; {share:.0%} of the error left lies along the end effector's least reactionless direction at the last knot "
+        f"(singular value {S[-1]:.2g} m/rad against {S[0]:.2g}): only bracket motion closes it there"
+    )
+
+
 def timed_solve(
     problem: Problem, options: PlannerOptions, intervals: int, stages: dict, guess=None, deadline: float | None = None
 ) -> tuple[object, object, set[int], set[int]]:
@@ -285,7 +316,7 @@ def plan_optimal(ctx: SearchContext, deadline: float | None = None) -> OptimalOu
         optimizer, path, held, still_close = timed_solve(problem, options, intervals, stages, deadline=deadline)
         t1 = time.perf_counter()
         if not path.success:
-            outcome.reason = f"the trajectory optimiser did not converge at {intervals} intervals ({path.failure()})"
+            outcome.reason = f"the trajectory optimiser did not converge at {intervals} intervals ({path.failure()}{bracket_evidence(problem, optimizer, path)})"
             intervals *= 2
             continue
         outcome.continuous_arc = path.arc
