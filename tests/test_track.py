@@ -291,5 +291,9 @@ def test_a_miss_names_the_least_reactionless_direction_when_the_error_lies_along
     assert "98% of the error left" in text and "singular value 0.0001 m/rad against 1" in text and "bracket motion" in text
     assert evidence([0.05, 0.0, 0.01]) == ""  # mostly along x, which the reactionless rates reach
     assert evidence([0.0, 0.0, 0.0]) == ""
+    path.violation = 0.5  # the largest violation is another row's: the goal's error is not the miss
+    assert evidence([0.01, 0.0, 0.05]) == ""
+    path.violation = 0.06
+    assert evidence([0.01, 0.0, 0.05]) == text
     chain.jacobian = lambda phi: np.array([[1.0, 0, 0, 0], [0, 0.8, 0, 0], [0, 0, 0.5, 0]])
     assert evidence([0.0, 0.0, 0.05]) == ""  # z reachable at first order: no evidence
