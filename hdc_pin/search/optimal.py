@@ -218,8 +218,6 @@ def _past(deadline: float | None) -> bool:
     return deadline is not None and time.perf_counter() > deadline
 
 
-
-
 def solve_clear(
     problem: Problem, optimizer, start: np.ndarray | None = None, guess=None, held: Collection[int] = (),
     deadline: float | None = None,
