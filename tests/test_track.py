@@ -282,7 +282,7 @@ def test_a_miss_names_the_least_reactionless_direction_when_the_error_lies_along
         jacobian=lambda phi: np.array([[1.0, 0, 0, 0.3], [0, 0.8, 0, 0], [0, 0, 1e-4, 1.0]]),
     )
     optimizer = SimpleNamespace(chain=chain, com=lambda phi: np.zeros(3))
-    path = SimpleNamespace(joints=np.zeros((3, 4)))
+    path = SimpleNamespace(joints=np.zeros((3, 4)), violation=0.0)
 
     def evidence(goal):
         return bracket_evidence(SimpleNamespace(goal=np.asarray(goal, float), start=np.zeros(4)), optimizer, path)

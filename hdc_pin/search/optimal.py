@@ -54,6 +54,7 @@ from collections.abc import Collection
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.linalg import null_space
 
 from ..options import PlannerOptions
 from ..problem import Problem
@@ -274,11 +275,9 @@ def bracket_evidence(problem: Problem, optimizer, path) -> str:
     at 16 intervals: ``s_min`` 3.4e-5 and 1.1e-5 against 0.18 and 0.15 m/rad, shares 84 % and 78 %)."""
     chain, phi = optimizer.chain, path.joints[-1]
     error = problem.goal - optimizer.com(problem.start) - chain.r_value(phi)
-    if not np.linalg.norm(error) > 0 or np.linalg.norm(error) < 0.5 * getattr(path, "violation", 0.0):
+    if not np.linalg.norm(error) > 0 or np.linalg.norm(error) < 0.5 * path.violation:
         return ""  # at the goal, or the miss is mostly another row's (the reactionless ones, a chord)
-    H = chain.coupling(phi)
-    null = np.linalg.svd(H)[2][np.linalg.matrix_rank(H):].T  # (n, n - rank) orthonormal null-space basis
-    U, S, _ = np.linalg.svd(chain.jacobian(phi) @ null, full_matrices=False)
+    U, S, _ = np.linalg.svd(chain.jacobian(phi) @ null_space(chain.coupling(phi)), full_matrices=False)
     share = abs(float(U[:, -1] @ error)) / float(np.linalg.norm(error))
     if share <= BRACKET_SHARE or not S[-1] < NEAR_SINGULAR * S[0]:
         return ""
