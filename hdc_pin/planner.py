@@ -165,12 +165,11 @@ def plan(
         return _result(ctx, None, c0, x0, stop="unreachable", mode=named)
     if options.kind == "continuous":
         return _continuous_result(ctx, plan_continuous(ctx, deadline))
-    if problem.joint_goal:  # primitives to a joint goal: the steering descends on the joints
-        return _plan_long(ctx, (), deadline, None)
     prefix: tuple[Segment, ...] = ()
     slots = None
     stages: dict[str, float] = {}
-    if options.mode in ("auto", "slots"):
+    # a joint goal has no slot stage: the optimal stage (auto, optimal), then the steering descends on the joints
+    if options.mode in ("auto", "slots") and not problem.joint_goal:
         slots = _plan_slots(ctx, c0, x0, deadline, stall=options.mode == "auto")
         stages["slots"] = ctx.elapsed
         if slots.reached and options.mode == "auto" and options.optimal and slots.evaluations > options.optimal_after_evaluations:
@@ -183,18 +182,23 @@ def plan(
     if options.mode == "optimal" or (options.mode == "auto" and options.optimal):
         optimal = plan_optimal(ctx, deadline if options.mode == "optimal" else _share(deadline, OPTIMAL_SHARE))
         stages.update(optimal.stages)
+        if optimal.reached and problem.joint_goal and options.mode == "auto":
+            return _against_steering(ctx, optimal, stages, deadline)
         if optimal.reached or options.mode == "optimal":
             return _optimal_result(ctx, optimal, stages)
     # the realisation ended feasible but short, nearer than the slot plan: the steering goes on from there too
-    nearest = slots.error if prefix else float(np.linalg.norm(problem.rollout.ee_start_world - problem.goal))
+    if problem.joint_goal:  # the optimal stage's closest is measured in joint error
+        nearest = joint_error(problem.start, problem.goal_joints)
+    else:
+        nearest = slots.error if prefix else float(np.linalg.norm(problem.rollout.ee_start_world - problem.goal))
     handed = optimal is not None and bool(optimal.closest) and optimal.closest_error < nearest
     t0 = ctx.elapsed
     steered = _plan_long(ctx, tuple(optimal.closest) if handed else prefix, deadline, slots)
     if handed and (deadline is None or time.perf_counter() < deadline):
         other = _plan_long(ctx, prefix, deadline, slots)  # from the slot plan as before: the better plan is kept
 
-        def rank(r: PlanResult) -> tuple[bool, float]:  # reached first, then the shorter; else the nearer
-            return (not r.reached, r.arc if r.reached else r.error)
+        def rank(r: PlanResult) -> tuple[bool, float]:  # reached first, then the shorter; else the nearer (a joint goal: in joints)
+            return (not r.reached, r.arc if r.reached else r.error if r.joint_error is None else r.joint_error)
 
         steered = min((steered, other), key=rank)
     stages["steering"] = ctx.elapsed - t0
@@ -213,6 +217,27 @@ def _shorter(ctx: SearchContext, slots: PlanResult, optimal: OptimalOutcome, sta
         if candidate.reached and candidate.arc < slots.arc:
             return candidate
     return dataclasses.replace(slots, wall_time=ctx.elapsed, **extras)
+
+
+def _against_steering(ctx: SearchContext, optimal: OptimalOutcome, stages: dict, deadline: float | None) -> PlanResult:
+    """A joint goal's reached optimal plan, or the steering's from the start if that reaches it shorter
+    within as long again as the planning took so far (at least :data:`STEERING_CHECK` s).
+
+    A joint goal has no slot stage to reach the easy goals quickly, and there the steering's few
+    commutators can be shorter than the realised optimum (the paper arm, a goal 0.2-0.5 rad away:
+    6 segments and 7.1 rad in 0.2 s, against 142 and 8.0 rad)."""
+    candidate = _optimal_result(ctx, optimal, stages)
+    t0 = ctx.elapsed
+    cap = time.perf_counter() + max(t0, STEERING_CHECK)
+    steered = _plan_long(ctx, (), cap if deadline is None else min(deadline, cap), None)
+    stages["steering"] = ctx.elapsed - t0
+    best = steered if steered.reached and steered.arc < candidate.arc else candidate
+    extras = {"continuous_arc": optimal.continuous_arc, "optimal_reason": candidate.optimal_reason}
+    return dataclasses.replace(best, stages=stages, wall_time=ctx.elapsed, **extras)
+
+
+#: Least time the steering gets to beat a joint goal's optimal plan (:func:`_against_steering`) [s].
+STEERING_CHECK = 1.0
 
 
 def _optimal_result(ctx: SearchContext, optimal: OptimalOutcome, stages: dict) -> PlanResult:

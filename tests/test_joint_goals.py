@@ -132,6 +132,25 @@ def test_a_primitive_plan_reaches_a_random_joint_goal_exactly_reactionless(tmp_p
     assert load_plan(timed).goal_kind == "joints" and main(["verify", str(timed), "--max-joint-error", "1e-3"]) == 0
 
 
+def test_auto_keeps_the_shorter_of_the_optimal_stage_and_the_steering_for_a_joint_goal(tmp_path):
+    """``auto`` on a joint goal: the optimal stage (optimise to the joints, realise, polish in joint space),
+    then the steering from the start within as long again; the shorter reached plan is kept."""
+    import hdc_pin
+    from hdc_pin.bench.configs import random_configurations
+    from hdc_pin.planner import plan
+
+    problem = Problem(load_task(PAPER_SCENARIO))
+    cases = {"optimal": random_configurations(problem, 1, 0.5, 0)[0], "long": problem.start + np.array([0.3, -0.5, 0.2])}
+    for kept, joints in cases.items():
+        goal = problem.with_joint_goal(joints.tolist())
+        both = plan(goal)
+        alone = plan(goal, options=goal.task.planner.replace(mode="long"))
+        assert both.reached and alone.reached and {"optimiser", "realisation", "polish", "steering"} <= set(both.stages)
+        assert both.mode == kept and both.arc <= alone.arc + 1e-9  # measured: 6.2 against 8.8 rad; 7.1 (steering) against 8.0
+        _, report = hdc_pin.write_plan(goal, tmp_path / f"{kept}.json", both.primitives, both.durations)
+        assert report["joint_error_to_goal"] <= 1e-3 and report["attitude_deviation_max"] <= 1e-8
+
+
 def test_a_result_whose_plan_meets_a_singular_primitive_writes_strict_json():
     """A steering plan that ends singular has an infinite planner error: the result block says null, not inf
     (found on a Kinova joint goal, whose plan file could not be written)."""
@@ -157,11 +176,12 @@ def test_bench_configs_with_joint_goals(capfd):
     out = json.loads(capfd.readouterr().out)
     assert [g["arm"] for g in out["goals"]] == ["paper_planar3"] * 2
     for goal in out["goals"]:
-        assert goal["mode"] == "long" and "joint_error" in goal
+        assert goal["mode"] in ("long", "optimal") and "joint_error" in goal
         assert goal["reached"] == (goal["joint_error"] <= 1e-3 and goal["reason"] == "")
         if goal["reached"]:
             assert goal["attitude_deviation"] <= 1e-8
-    assert out["summary"][0]["reached"] >= 1  # measured: the first (8.8 rad), the second stalls 0.19 rad short
+    # measured: the first by the optimal stage (6.2 rad; the steering's 8.8), the second stalls 0.19 rad short
+    assert out["summary"][0]["reached"] >= 1
     exit_2(capfd, ["bench", "planner", "--goal-kind", "joints"], "--goal-kind: needs --configs N")
 
 

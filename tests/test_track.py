@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import re
+import time
 
 import numpy as np
 import pytest
@@ -241,6 +242,30 @@ def test_the_damped_polish_alone_closes_a_sequence_that_ends_short(ur5):
     assert polished.damped_steps > 0 and replay_plan_of(problem, polished.segments) <= 1e-8
 
 
+def test_the_polish_moves_a_sequence_to_a_joint_goal(ur5):
+    """A joint goal: Gauss-Newton on the joints' residual (n,) in the durations (the terminal
+    sensitivity the identity) brings a 12-segment UR5 sequence onto joints it misses by up to
+    0.03 rad, which need bracket motion (3 of the 6 directions are not reactionless there); every
+    segment stays a primitive's (verify: reactionless)."""
+    from hdc_pin.rollout import Segment
+    from hdc_pin.search.track import PolishGoal
+
+    codes = [1, -4, 7, 2, -9, 3, 5, -2, 8, -6, 4, 11]
+    x = np.array([0.2, 0.1, 0.3, 0.15, 0.1, 0.2, 0.12, 0.18, 0.1, 0.25, 0.14, 0.2])
+    moved = x + 0.03 * np.sin(np.arange(12.0))
+    goal_joints = ur5.rollout.end_state([Segment(c, t) for c, t in zip(codes, moved)]).joints
+    problem = ur5.with_joint_goal(goal_joints.tolist())
+    segments = [Segment(c, t) for c, t in zip(codes, x)]
+    before = PolishGoal.of(problem).error(ur5.rollout.end_state(segments))
+    assert before > 0.01
+    target = 1e-5  # rad
+    polished = polish_sequence(problem, segments, target=target, limit_margin=0.005)
+    assert np.max(np.abs(polished.end.joints - goal_joints)) <= target
+    assert replay_plan_of(problem, polished.segments) <= 1e-8
+    late = polish_sequence(problem, segments, target=target, limit_margin=0.005, damped=True, deadline=time.perf_counter() - 1.0)
+    assert [s.duration for s in late.segments] == list(x) and late.damped_steps == 0  # past the deadline: no step taken
+
+
 def test_a_point_solve_falls_back_to_the_penalty_from_rest_where_the_line_fails():
     """solve_point: the line's path where it converges; else the penalised solves of growing weight from
     rest, each from the last, then the goal fixed from the last of them; the line's miss if that fails too."""
@@ -284,11 +309,13 @@ def test_a_miss_names_the_least_reactionless_direction_when_the_error_lies_along
     optimizer = SimpleNamespace(chain=chain, com=lambda phi: np.zeros(3))
     path = SimpleNamespace(joints=np.zeros((3, 4)), violation=0.0)
 
-    def evidence(goal):
-        return bracket_evidence(SimpleNamespace(goal=np.asarray(goal, float), start=np.zeros(4)), optimizer, path)
+    def evidence(goal, goal_joints=None):
+        problem = SimpleNamespace(goal=np.asarray(goal, float), start=np.zeros(4), goal_joints=goal_joints)
+        return bracket_evidence(problem, optimizer, path)
 
     text = evidence([0.01, 0.0, 0.05])
     assert "98% of the error left" in text and "singular value 0.0001 m/rad against 1" in text and "bracket motion" in text
+    assert evidence([0.01, 0.0, 0.05], goal_joints=np.ones(4)) == ""  # a joint goal's last knot is its goal
     assert evidence([0.05, 0.0, 0.01]) == ""  # mostly along x, which the reactionless rates reach
     assert evidence([0.0, 0.0, 0.0]) == ""
     path.violation = 0.5  # the largest violation is another row's: the goal's error is not the miss

@@ -182,3 +182,8 @@ class SearchContext:
             if fine is not self:
                 self.ledger.note("fine_rollouts")
         return fine.check_collision(key) if fine.feasible(found) else found
+
+
+def past(deadline: float | None) -> bool:
+    """``deadline`` (``time.perf_counter()``) is given and past."""
+    return deadline is not None and time.perf_counter() > deadline

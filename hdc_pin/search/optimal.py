@@ -56,10 +56,11 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.linalg import null_space
 
+from ..model import joint_error
 from ..options import PlannerOptions
 from ..problem import Problem
 from ..rollout import Segment
-from .context import SearchContext, point_key
+from .context import SearchContext, past, point_key
 from .replan import follow_replanning
 from .track import polish_sequence
 
@@ -75,9 +76,9 @@ CLEARANCE_SAFETY = 0.01
 ARC_ITERATIONS = 3
 #: Re-solves with more collision pairs held, and the checked samples per optimiser interval.
 CLEARANCE_ROUNDS, CLEARANCE_SAMPLES = 3, 8
-#: Weight of ``|phi_N - goal_joints|^2`` [1/rad^2, energy units] in a joint goal's first solve, which
-#: starts at rest (feasible) with the last knot free; the second fixes it there from the first's path.
-JOINT_PENALTY = 1e4
+#: Weights of ``|phi_N - goal_joints|^2`` [1/rad^2, energy units] in a joint goal's first solves, each
+#: from the last, the first at rest (feasible) with the last knot free; then the knot is fixed there.
+JOINT_PENALTIES = (1e4, 1e6)
 #: Weights [1/m^2, energy units] of a point goal's penalised solves (:func:`solve_point`), each from the
 #: last: where the straight line to an IK solution does not converge, from rest pulled to the goal.
 POINT_PENALTIES = (1e4, 1e6)
@@ -99,7 +100,8 @@ class OptimalOutcome:
         reason: Why it missed (empty when reached).
         intervals: The optimiser's intervals of the last attempt.
         closest: When none reached: the feasible (limits, collisions) realised sequence that ended
-            nearest the goal, at ``closest_error`` [m] (empty: none was feasible).
+            nearest the goal, at ``closest_error`` [m] (a joint goal: its largest joint error [rad];
+            empty: none was feasible).
     """
 
     segments: list[Segment] = field(default_factory=list)
@@ -204,19 +206,34 @@ def solve_point(optimizer, start: np.ndarray, goal: np.ndarray, held: Collection
     solved, the line's path was shorter on 5 (UR5: 1.36 against 2.45 rad), the penalty's on 3 (UR10:
     9.15 against 9.63), the same on 14; so the line goes first."""
     path = optimizer.solve(start, goal, active_pairs=held, deadline=deadline)
-    if path.success or _past(deadline):
+    if path.success or past(deadline):
         return path
     pulled = None
     for weight in (*POINT_PENALTIES, 0.0):  # the last: the goal fixed
-        if _past(deadline):
+        if past(deadline):
             return path
         pulled = optimizer.solve(start, goal, guess=pulled, active_pairs=held, penalty=weight, deadline=deadline)
     return pulled if pulled.success else path
 
 
-def _past(deadline: float | None) -> bool:
-    """``deadline`` (``time.perf_counter()``) is given and past."""
-    return deadline is not None and time.perf_counter() > deadline
+def pulled_to_joints(optimizer, start: np.ndarray, goal: np.ndarray, joints: np.ndarray, held: Collection[int], deadline: float | None):
+    """The last converged of a joint goal's penalised solves (:data:`JOINT_PENALTIES`, the first from
+    rest, each from the last), the guess its fixed solve starts from; None if the first fails.
+
+    Measured against one weight (1e4) then the fixed knot, random joint goals (+-0.5 rad): UR5 target
+    1 at 16 intervals, one weight ended infeasible (14.0 s) where the chain failed sooner (6.1 s); at
+    32 both converged (25.40 / 25.49 rad, 10.2 / 11.0 s). UR5 target 0 and Panda target 0, 16 and
+    32 intervals: both converged, arcs within 5 % either way (e.g. 19.06 / 18.31, 15.42 / 14.72 rad).
+    UR10 target 0: one weight ended infeasible; the chain stalled 0.17-0.19 rad short."""
+    pulled = None
+    for weight in JOINT_PENALTIES:
+        if past(deadline):
+            break
+        trial = optimizer.solve(start, goal, guess=pulled, active_pairs=held, goal_joints=joints, penalty=weight, deadline=deadline)
+        if trial.status != "Solve_Succeeded":
+            break
+        pulled = trial
+    return pulled
 
 
 def solve_clear(
@@ -232,9 +249,8 @@ def solve_clear(
     phi0 = problem.start if start is None else np.asarray(start, dtype=float)
     goal = problem.goal if start is None else problem.goal + optimizer.com(phi0) - optimizer.com(problem.start)
     held, joints = set(held), problem.goal_joints  # a joint goal is the same from any start
-    if joints is not None and guess is None:  # from rest (feasible), pulled to the goal by a penalty first
-        first = optimizer.solve(phi0, goal, active_pairs=held, goal_joints=joints, penalty=JOINT_PENALTY, deadline=deadline)
-        guess = first if first.status == "Solve_Succeeded" else None
+    if joints is not None and guess is None:  # from rest (feasible), pulled to the goal by penalties first
+        guess = pulled_to_joints(optimizer, phi0, goal, joints, held, deadline)
     if joints is None and guess is None:
         path = solve_point(optimizer, phi0, goal, held, deadline=deadline)
     else:
@@ -252,7 +268,7 @@ def solve_clear(
         path = optimizer.solve(phi0, goal, guess=colliding, active_pairs=held, goal_joints=joints, deadline=deadline)
         # IPOPT could not leave the collisions: elastic, from the colliding path, then from the straight line
         for start_from in (colliding, None):
-            if path.success or _past(deadline):
+            if path.success or past(deadline):
                 break
             path = optimizer.solve(phi0, goal, guess=start_from, active_pairs=held, goal_joints=joints, elastic=True, deadline=deadline)
     return path, held, colliding_pairs(problem, path.dense(CLEARANCE_SAMPLES)) if path.success else set()
@@ -273,6 +289,8 @@ def bracket_evidence(problem: Problem, optimizer, path) -> str:
     [m/rad] is the least: where it is near 0 and most of the error lies along it, no first-order
     reactionless motion closes the error, only bracket motion (loops) does (UR10 random targets 1 and 2
     at 16 intervals: ``s_min`` 3.4e-5 and 1.1e-5 against 0.18 and 0.15 m/rad, shares 84 % and 78 %)."""
+    if problem.goal_joints is not None:
+        return ""  # a joint goal's last knot is the goal itself
     chain, phi = optimizer.chain, path.joints[-1]
     error = problem.goal - optimizer.com(problem.start) - chain.r_value(phi)
     if not np.linalg.norm(error) > 0 or np.linalg.norm(error) < 0.5 * path.violation:
@@ -299,14 +317,26 @@ def timed_solve(
     return optimizer, path, held, still_close
 
 
+def goal_error(ctx: SearchContext, e) -> tuple[float, bool]:
+    """The evaluation's distance to the goal and whether it is there: the end effector's [m] within
+    ``ctx.target``; of a joint goal, the largest joint error [rad] within ``ctx.joint_target``, the end
+    effector within the goal's tolerance as well (what the plan's result checks)."""
+    if ctx.problem.goal_joints is None:
+        return float(e.error), bool(e.error <= ctx.target)
+    error = joint_error(e.joints, ctx.problem.goal_joints)
+    return error, bool(error <= ctx.joint_target and e.error <= ctx.problem.tolerance)
+
+
 def plan_optimal(ctx: SearchContext, deadline: float | None = None) -> OptimalOutcome:
-    """Optimise, realise and polish a path to the goal (see the module docstring)."""
+    """Optimise, realise and polish a path to the goal, a point or joints (see the module docstring)."""
     problem, options = ctx.problem, ctx.options
+    target = ctx.target if problem.goal_joints is None else ctx.joint_target
+    unit = "m from the goal" if problem.goal_joints is None else "rad (largest joint error) from the goal joints"
     outcome = OptimalOutcome()
     stages = outcome.stages
     intervals = options.optimal_intervals
     for _ in range(options.optimal_refinements + 1):
-        if _past(deadline):
+        if past(deadline):
             outcome.reason = outcome.reason or "the time limit was reached in the optimal stage"
             break
         outcome.intervals = intervals
@@ -318,7 +348,7 @@ def plan_optimal(ctx: SearchContext, deadline: float | None = None) -> OptimalOu
             continue
         outcome.continuous_arc = path.arc
         def resolve(phi: np.ndarray, guess: np.ndarray) -> np.ndarray | None:
-            if _past(deadline):
+            if past(deadline):
                 return None
             renewed = solve_clear(problem, optimizer, start=phi, guess=guess, held=held, deadline=deadline)[0]
             return renewed.dense(KNOTS_PER_INTERVAL) if renewed.success else None
@@ -338,8 +368,8 @@ def plan_optimal(ctx: SearchContext, deadline: float | None = None) -> OptimalOu
         # polished again without them (what the stage was measured on before)
         for damped in (True, False):
             polished = polish_sequence(
-                problem, tracked.segments, target=ctx.target, limit_margin=options.limit_margin, arc_iterations=ARC_ITERATIONS,
-                damped=damped,
+                problem, tracked.segments, target=target, limit_margin=options.limit_margin, arc_iterations=ARC_ITERATIONS,
+                damped=damped, deadline=deadline,
             )
             ctx.ledger.note("optimal_rollouts", polished.rollouts)
             segments = [s for s in polished.segments if s.duration > 0]
@@ -349,7 +379,8 @@ def plan_optimal(ctx: SearchContext, deadline: float | None = None) -> OptimalOu
         t3 = time.perf_counter()
         stages["polish"] = stages.get("polish", 0.0) + (t3 - t2)
         outcome.segments = segments
-        if ctx.feasible(e) and e.error <= ctx.target:
+        error, there = goal_error(ctx, e)
+        if ctx.feasible(e) and there:
             outcome.reached, outcome.reason = True, ""
             break
         if e.first_collision is not None:
@@ -363,10 +394,10 @@ def plan_optimal(ctx: SearchContext, deadline: float | None = None) -> OptimalOu
             j = int(np.argmin(problem.arm.limit_margin(e.joints)))
             outcome.reason = f"the realised path comes within {max(e.margin, 0.0):.4f} rad of a limit of {problem.arm.joint_names[j]}"
         else:
-            if ctx.feasible(e) and e.error < outcome.closest_error:  # feasible, only short: the steering may go on from it
-                outcome.closest, outcome.closest_error = segments, float(e.error)
+            if ctx.feasible(e) and error < outcome.closest_error:  # feasible, only short: the steering may go on from it
+                outcome.closest, outcome.closest_error = segments, error
             outcome.reason = (
-                f"the realisation ends {e.error:.3g} m from the goal (it strayed {tracked.deviation:.3g} rad from the "
+                f"the realisation ends {error:.3g} {unit} (it strayed {tracked.deviation:.3g} rad from the "
                 f"optimised path of {intervals} intervals)"
             )
             intervals *= 2

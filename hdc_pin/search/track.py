@@ -39,6 +39,7 @@ import numpy as np
 from ..exceptions import SingularPrimitive
 from ..problem import Problem
 from ..rollout import RolloutEnd, Segment
+from .context import past
 from .nnls import nnls
 from .steer import append_segments, arc_of
 
@@ -249,22 +250,57 @@ def _sequence(codes: Sequence[int], x: np.ndarray) -> list[Segment]:
     return [Segment(-c if v < 0 else c, abs(float(v))) for c, v in zip(codes, x)]
 
 
+@dataclass(frozen=True)
+class PolishGoal:
+    """What :func:`polish_sequence` moves a sequence's end to: the end effector at the problem's point
+    (residual ``p_ee - p_goal`` (3,) [m], error its norm), or, for a joint goal, the joints at
+    ``goal_joints`` (residual ``phi_M - phi_goal`` (n,) [rad], error its largest entry)."""
+
+    point: np.ndarray
+    joints: np.ndarray | None = None
+
+    @classmethod
+    def of(cls, problem: Problem) -> PolishGoal:
+        """The problem's goal (its joints for a joint goal)."""
+        return cls(np.asarray(problem.goal, dtype=float), None if problem.goal_joints is None else np.asarray(problem.goal_joints, dtype=float))
+
+    def residual(self, end: RolloutEnd) -> np.ndarray:
+        """The end's residual (3,) [m] or (n,) [rad]."""
+        return end.ee_world - self.point if self.joints is None else end.joints - self.joints
+
+    def error(self, end: RolloutEnd) -> float:
+        """The end's distance to the goal: [m], or the largest joint error [rad]."""
+        r = self.residual(end)
+        return float(np.linalg.norm(r)) if self.joints is None else float(np.max(np.abs(r)))
+
+    def distance(self, end: RolloutEnd) -> float:
+        """The residual's norm, which the steps lower (the error of a point goal) [m or rad]."""
+        return float(np.linalg.norm(self.residual(end)))
+
+    def terminal(self, problem: Problem, phi: np.ndarray) -> np.ndarray:
+        """``d residual / d phi_M`` at the end joints ``phi``: ``J*`` (3, n), or the identity (n, n)."""
+        return problem.rollout.ee_jacobian(phi) if self.joints is None else np.eye(len(phi))
+
+
 class _Sensitivity:
-    """The end effector's Jacobian in every signed duration of a sequence, by transition matrices.
+    """The residual's Jacobian in every signed duration of a sequence, by transition matrices.
 
     With ``phi_a`` the joints after segment ``a`` and ``Phi_a = d phi_a / d phi_{a-1}``
     (``n`` perturbed rollouts of that one segment), the sensitivity of the
-    final end effector to ``phi_a`` is ``S_a = S_{a+1} Phi_{a+1}``, ``S_M = J*(phi_M)``,
+    final residual to ``phi_a`` is ``S_a = S_{a+1} Phi_{a+1}``, ``S_M = d r / d phi_M``
+    (``J*(phi_M)`` for the end effector, :meth:`PolishGoal.terminal`),
     and the column of duration ``a`` is ``S_a f_{c_a}(phi_a)`` (running code
     ``c_a`` for the signed time ``x_a``). ``M n`` single-segment rollouts,
     against ``M^2 / 2`` segments for finite differences of the whole tail.
     """
 
-    def __init__(self, problem: Problem, eps: float) -> None:
+    def __init__(self, problem: Problem, eps: float, goal: PolishGoal | None = None) -> None:
         self.problem, self.eps, self.rollouts = problem, eps, 0
+        self.goal = goal if goal is not None else PolishGoal(np.asarray(problem.goal, dtype=float))
 
     def __call__(self, codes: Sequence[int], x: np.ndarray, first: int = 0) -> np.ndarray | None:
-        """(3, M) columns ``first`` .. ``M - 1`` (the earlier ones zero), or None at a singular primitive."""
+        """(m, M) columns ``first`` .. ``M - 1`` (the earlier ones zero; ``m`` the residual's size),
+        or None at a singular primitive."""
         rollout, eps = self.problem.rollout, self.eps
         seq = _sequence(codes, x)
         states = [np.array(self.problem.start, dtype=float)]
@@ -275,8 +311,8 @@ class _Sensitivity:
                 return None
             states.append(end.joints)
         n = len(states[0])
-        S = rollout.ee_jacobian(states[-1])
-        J = np.zeros((3, len(seq)))
+        S = self.goal.terminal(self.problem, states[-1])
+        J = np.zeros((len(S), len(seq)))
         try:
             for a in range(len(seq) - 1, -1, -1):
                 J[:, a] = S @ rollout.joint_rate(states[a + 1], codes[a])
@@ -294,8 +330,9 @@ class _Sensitivity:
         return J
 
 
-def _damped_polish(x: np.ndarray, end: RolloutEnd, jacobian, roll, better, goal: np.ndarray, target: float,
-                   iterations: int = LM_ITERATIONS, refresh: int = LM_REFRESH) -> tuple[np.ndarray, RolloutEnd, int]:  # fmt: skip
+def _damped_polish(x: np.ndarray, end: RolloutEnd, jacobian, roll, better, goal: PolishGoal, target: float,
+                   iterations: int = LM_ITERATIONS, refresh: int = LM_REFRESH,
+                   deadline: float | None = None) -> tuple[np.ndarray, RolloutEnd, int]:  # fmt: skip
     """Levenberg-Marquardt steps ``dx = -J^T (J J^T + mu s I)^-1 r`` in every duration (``s`` the mean
     eigenvalue of ``J J^T``; ``mu`` raised tenfold on a refused step, lowered threefold on an accepted
     one), ``J`` updated by Broyden's rank-one rule after every trial step and recomputed every
@@ -303,23 +340,23 @@ def _damped_polish(x: np.ndarray, end: RolloutEnd, jacobian, roll, better, goal:
     (:func:`polish_sequence`'s test of its own steps). Where the Gauss-Newton step of :func:`polish_sequence` overshoots (the
     Jacobian's smallest singular value 0.005-0.15 on a 617-segment UR5 realisation 4.7 mm short, where
     no halving lowered the error) these steps close it slowly but surely (that one: 0.49 mm, 4.0 s).
-    Returns the durations, their rollout's end and the steps accepted."""
+    None starts past ``deadline``. Returns the durations, their rollout's end and the steps accepted."""
     mu, J, age, taken = 1e-3, None, 0, 0
     for _ in range(iterations):
-        r = end.ee_world - goal
-        if float(np.linalg.norm(r)) <= target:
+        r = goal.residual(end)
+        if goal.error(end) <= target or past(deadline):
             break
         if J is None or age >= refresh:
             J, age = jacobian(x), 0
             if J is None:
                 break
         JJ = J @ J.T
-        scale = float(np.trace(JJ)) / 3.0
+        scale = float(np.trace(JJ)) / len(r)
         accepted = False
         for _ in range(6):
-            step = -J.T @ np.linalg.solve(JJ + mu * scale * np.eye(3), r)
+            step = -J.T @ np.linalg.solve(JJ + mu * scale * np.eye(len(r)), r)
             trial = roll(x + step)
-            J = J + np.outer(trial.ee_world - goal - r - J @ step, step) / float(step @ step)  # Broyden
+            J = J + np.outer(goal.residual(trial) - r - J @ step, step) / float(step @ step)  # Broyden
             if better(trial, end):
                 x, end, accepted, mu = x + step, trial, True, max(mu / 3.0, 1e-9)
                 taken += 1
@@ -343,11 +380,13 @@ def polish_sequence(
     arc_iterations: int = 10,
     eps: float = 1e-7,
     damped: bool = False,
+    deadline: float | None = None,
 ) -> Polished:
     """Polish every duration of ``segments`` to the goal, then shorten the arc at the goal.
 
     Gauss-Newton steps on the end-effector residual ``r(x)`` (3,) in the
-    signed durations ``x``: ``dx = -J^T (J J^T)^-1 r`` (the minimum-norm step:
+    signed durations ``x`` (for a joint goal, the joints' residual (n,),
+    :class:`PolishGoal`): ``dx = -J^T (J J^T)^-1 r`` (the minimum-norm step:
     the path moves as little as it must), halved until the residual falls;
     a step may not bring the path closer to the joint limits than
     ``limit_margin`` (or than it already is, if it is closer). The step moves
@@ -366,41 +405,41 @@ def polish_sequence(
     Args:
         problem: The problem.
         segments: The sequence to polish.
-        target: Goal error to reach [m].
+        target: Goal error to reach [m] (a joint goal: the largest joint error [rad]).
         limit_margin: Distance to keep from the joint limits at every node [rad].
         iterations: Gauss-Newton steps towards the goal.
         arc_iterations: Steps that shorten the arc at the goal.
         eps: Finite-difference step of the transition matrices [rad].
         damped: Where the Gauss-Newton steps stop short of ``target``, go on with damped steps in
             every duration (:func:`_damped_polish`).
+        deadline: ``time.perf_counter()`` after which no step starts (the sequence so far is returned).
     """
     rollout = problem.rollout
     codes = [s.primitive for s in segments]
     x = np.array([s.duration for s in segments], dtype=float)
-    jacobian = _Sensitivity(problem, eps)
+    goal = PolishGoal.of(problem)
+    jacobian = _Sensitivity(problem, eps, goal)
     count = [0]
+    error = goal.error
 
     def roll(xs: np.ndarray) -> RolloutEnd:
         count[0] += 1
         return rollout.end_state(_sequence(codes, xs))
 
-    def error(end: RolloutEnd) -> float:
-        return float(np.linalg.norm(end.ee_world - problem.goal))
-
     def better(trial: RolloutEnd, end: RolloutEnd) -> bool:
         """Nearer the goal, not singular, no closer to the limits than ``limit_margin`` (or than ``end`` is)."""
-        return trial.singular is None and trial.margin >= min(limit_margin, end.margin) and error(trial) < error(end)
+        return trial.singular is None and trial.margin >= min(limit_margin, end.margin) and goal.distance(trial) < goal.distance(end)
 
     end = roll(x)
     window = min(len(x), POLISH_WINDOW)
     for _ in range(iterations):
-        r = end.ee_world - problem.goal
-        if float(np.linalg.norm(r)) <= target:
+        r = goal.residual(end)
+        if error(end) <= target or past(deadline):
             break
         J = jacobian(codes, x, first=len(x) - window)
         if J is None:
             break
-        step = -J.T @ np.linalg.solve(J @ J.T + 1e-12 * np.eye(3), r)  # zero outside the window
+        step = -J.T @ np.linalg.solve(J @ J.T + 1e-12 * np.eye(len(r)), r)  # zero outside the window
         for scale in (1.0, 0.5, 0.25, 0.125, 0.0625):
             trial = x + scale * step
             trial_end = roll(trial)
@@ -413,17 +452,17 @@ def polish_sequence(
             window = min(len(x), 4 * window)
     damped_steps = 0
     if damped and error(end) > target:  # Gauss-Newton stopped short: damped steps on a Broyden-updated Jacobian
-        x, end, damped_steps = _damped_polish(x, end, lambda xs: jacobian(codes, xs), roll, better, problem.goal, target)
+        x, end, damped_steps = _damped_polish(x, end, lambda xs: jacobian(codes, xs), roll, better, goal, target, deadline=deadline)
     if error(end) <= target and end.margin >= limit_margin:
         alpha = 0.05 * float(np.sum(np.abs(x))) / max(len(x), 1)
         for _ in range(arc_iterations):
-            J = jacobian(codes, x)
+            J = None if past(deadline) else jacobian(codes, x)
             if J is None:
                 break
-            JJ = J @ J.T + 1e-12 * np.eye(3)
+            JJ = J @ J.T + 1e-12 * np.eye(len(J))
             g = np.sign(x)
             descent = -(g - J.T @ np.linalg.solve(JJ, J @ g))
-            trial = x + alpha * descent - J.T @ np.linalg.solve(JJ, end.ee_world - problem.goal)
+            trial = x + alpha * descent - J.T @ np.linalg.solve(JJ, goal.residual(end))
             trial_end = roll(trial)
             ok = trial_end.singular is None and trial_end.margin >= limit_margin and error(trial_end) <= target
             if ok and np.sum(np.abs(trial)) < np.sum(np.abs(x)):
