@@ -41,7 +41,7 @@ from .problem import Problem
 from .rollout import Segment
 from .search import Ledger, SearchContext, SearchIdea, build_ideas
 from .search.compress import compress
-from .search.context import Point, point_key
+from .search.context import Point, past, point_key
 from .search.continuous import ContinuousOutcome, plan_continuous
 from .search.manoeuvre import ManoeuvreOutcome, plan_manoeuvre
 from .search.neighbourhood import neighbours
@@ -165,11 +165,12 @@ def plan(
         return _result(ctx, None, c0, x0, stop="unreachable", mode=named)
     if options.kind == "continuous":
         return _continuous_result(ctx, plan_continuous(ctx, deadline))
+    if problem.joint_goal and options.mode != "optimal":  # no slot stage: the steering descends on the joints
+        return _plan_joint_goal(ctx, deadline)
     prefix: tuple[Segment, ...] = ()
     slots = None
     stages: dict[str, float] = {}
-    # a joint goal has no slot stage: the optimal stage (auto, optimal), then the steering descends on the joints
-    if options.mode in ("auto", "slots") and not problem.joint_goal:
+    if options.mode in ("auto", "slots"):
         slots = _plan_slots(ctx, c0, x0, deadline, stall=options.mode == "auto")
         stages["slots"] = ctx.elapsed
         if slots.reached and options.mode == "auto" and options.optimal and slots.evaluations > options.optimal_after_evaluations:
@@ -182,23 +183,18 @@ def plan(
     if options.mode == "optimal" or (options.mode == "auto" and options.optimal):
         optimal = plan_optimal(ctx, deadline if options.mode == "optimal" else _share(deadline, OPTIMAL_SHARE))
         stages.update(optimal.stages)
-        if optimal.reached and problem.joint_goal and options.mode == "auto":
-            return _against_steering(ctx, optimal, stages, deadline)
         if optimal.reached or options.mode == "optimal":
             return _optimal_result(ctx, optimal, stages)
     # the realisation ended feasible but short, nearer than the slot plan: the steering goes on from there too
-    if problem.joint_goal:  # the optimal stage's closest is measured in joint error
-        nearest = joint_error(problem.start, problem.goal_joints)
-    else:
-        nearest = slots.error if prefix else float(np.linalg.norm(problem.rollout.ee_start_world - problem.goal))
+    nearest = slots.error if prefix else float(np.linalg.norm(problem.rollout.ee_start_world - problem.goal))
     handed = optimal is not None and bool(optimal.closest) and optimal.closest_error < nearest
     t0 = ctx.elapsed
     steered = _plan_long(ctx, tuple(optimal.closest) if handed else prefix, deadline, slots)
     if handed and (deadline is None or time.perf_counter() < deadline):
         other = _plan_long(ctx, prefix, deadline, slots)  # from the slot plan as before: the better plan is kept
 
-        def rank(r: PlanResult) -> tuple[bool, float]:  # reached first, then the shorter; else the nearer (a joint goal: in joints)
-            return (not r.reached, r.arc if r.reached else r.error if r.joint_error is None else r.joint_error)
+        def rank(r: PlanResult) -> tuple[bool, float]:  # reached first, then the shorter; else the nearer
+            return (not r.reached, r.arc if r.reached else r.error)
 
         steered = min((steered, other), key=rank)
     stages["steering"] = ctx.elapsed - t0
@@ -219,25 +215,25 @@ def _shorter(ctx: SearchContext, slots: PlanResult, optimal: OptimalOutcome, sta
     return dataclasses.replace(slots, wall_time=ctx.elapsed, **extras)
 
 
-def _against_steering(ctx: SearchContext, optimal: OptimalOutcome, stages: dict, deadline: float | None) -> PlanResult:
-    """A joint goal's reached optimal plan, or the steering's from the start if that reaches it shorter
-    within as long again as the planning took so far (at least :data:`STEERING_CHECK` s).
+def _plan_joint_goal(ctx: SearchContext, deadline: float | None) -> PlanResult:
+    """A joint goal in ``long`` or ``auto``: the steering from the start, which reaches the easy goals
+    quickly and stops where its descent stalls; in ``auto`` (``planner.optimal``) the optimal stage then
+    gets the time left, and its plan is kept where it reaches the goal shorter or the steering missed.
 
-    A joint goal has no slot stage to reach the easy goals quickly, and there the steering's few
-    commutators can be shorter than the realised optimum (the paper arm, a goal 0.2-0.5 rad away:
-    6 segments and 7.1 rad in 0.2 s, against 142 and 8.0 rad)."""
-    candidate = _optimal_result(ctx, optimal, stages)
-    t0 = ctx.elapsed
-    cap = time.perf_counter() + max(t0, STEERING_CHECK)
-    steered = _plan_long(ctx, (), cap if deadline is None else min(deadline, cap), None)
-    stages["steering"] = ctx.elapsed - t0
-    best = steered if steered.reached and steered.arc < candidate.arc else candidate
-    extras = {"continuous_arc": optimal.continuous_arc, "optimal_reason": candidate.optimal_reason}
+    The steering goes first because the optimal stage's time goes mostly to collisions it cannot
+    always clear (measured, 60 s per goal, optimal stage first with half: the Panda reached 1 of 4
+    random goals, the steering alone 4 of 4)."""
+    steered = _plan_long(ctx, (), deadline, None)
+    stages = {"steering": ctx.elapsed}
+    options = ctx.options
+    if options.mode != "auto" or not options.optimal or steered.stop in ("max_evaluations", "max_time") or past(deadline):
+        return dataclasses.replace(steered, stages=stages)
+    optimal = plan_optimal(ctx, deadline)
+    stages.update(optimal.stages)
+    candidate = _optimal_result(ctx, optimal, stages) if optimal.reached else None
+    best = candidate if candidate is not None and (not steered.reached or candidate.arc < steered.arc) else steered
+    extras = {"continuous_arc": optimal.continuous_arc, "optimal_reason": optimal.reason}
     return dataclasses.replace(best, stages=stages, wall_time=ctx.elapsed, **extras)
-
-
-#: Least time the steering gets to beat a joint goal's optimal plan (:func:`_against_steering`) [s].
-STEERING_CHECK = 1.0
 
 
 def _optimal_result(ctx: SearchContext, optimal: OptimalOutcome, stages: dict) -> PlanResult:

@@ -267,9 +267,16 @@ def solve_clear(
         colliding = path
         path = optimizer.solve(phi0, goal, guess=colliding, active_pairs=held, goal_joints=joints, deadline=deadline)
         # IPOPT could not leave the collisions: elastic, from the colliding path, then from the straight line
+        # (a joint goal: from rest pulled to the goal again, the pairs held; rest is clear where the start is)
         for start_from in (colliding, None):
             if path.success or past(deadline):
                 break
+            if start_from is None and joints is not None:
+                pulled = pulled_to_joints(optimizer, phi0, goal, joints, held, deadline)
+                if pulled is None:
+                    break
+                path = optimizer.solve(phi0, goal, guess=pulled, active_pairs=held, goal_joints=joints, deadline=deadline)
+                continue
             path = optimizer.solve(phi0, goal, guess=start_from, active_pairs=held, goal_joints=joints, elastic=True, deadline=deadline)
     return path, held, colliding_pairs(problem, path.dense(CLEARANCE_SAMPLES)) if path.success else set()
 
