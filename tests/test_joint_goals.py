@@ -132,9 +132,9 @@ def test_a_primitive_plan_reaches_a_random_joint_goal_exactly_reactionless(tmp_p
     assert load_plan(timed).goal_kind == "joints" and main(["verify", str(timed), "--max-joint-error", "1e-3"]) == 0
 
 
-def test_auto_keeps_the_shorter_of_the_optimal_stage_and_the_steering_for_a_joint_goal(tmp_path):
-    """``auto`` on a joint goal: the optimal stage (optimise to the joints, realise, polish in joint space),
-    then the steering from the start within as long again; the shorter reached plan is kept."""
+def test_auto_keeps_the_shorter_of_the_steering_and_the_optimal_stage_for_a_joint_goal(tmp_path):
+    """``auto`` on a joint goal: the steering from the start, then the optimal stage (optimise to the
+    joints, realise, polish in joint space) with the time left; the shorter reached plan is kept."""
     import hdc_pin
     from hdc_pin.bench.configs import random_configurations
     from hdc_pin.planner import plan

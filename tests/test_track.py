@@ -292,6 +292,37 @@ def test_a_point_solve_falls_back_to_the_penalty_from_rest_where_the_line_fails(
     assert solve_point(Recording(False, fixed_converges=False), start, goal).name == 1  # the line's miss, with its evidence
 
 
+def test_a_joint_goal_that_cannot_leave_a_collision_is_pulled_from_rest_again_with_the_pairs_held(monkeypatch):
+    """solve_clear on a joint goal: the penalised solves from rest, the knot fixed; the pairs found too close
+    held from that path, then elastic from it; where both fail, the penalised solves from rest again with the
+    pairs held (rest is clear where the start is) and the knot fixed from them, never the straight line."""
+    from types import SimpleNamespace
+
+    from hdc_pin.search import optimal
+
+    class Recording:
+        has_clearance = True
+
+        def __init__(self):
+            self.calls = []
+
+        def solve(self, start, goal, guess=None, active_pairs=None, goal_joints=None, penalty=0.0, elastic=False, deadline=None):
+            self.calls.append(SimpleNamespace(guess=guess, penalty=penalty, pairs=set(active_pairs), elastic=elastic))
+            held_from_colliding = bool(active_pairs) and guess is not None and guess.name == 3
+            status = "Infeasible_Problem_Detected" if held_from_colliding else "Solve_Succeeded"
+            return SimpleNamespace(success=not held_from_colliding, status=status, name=len(self.calls), dense=lambda k, n=len(self.calls): n)
+
+    monkeypatch.setattr(optimal, "colliding_pairs", lambda problem, path: {2} if path == 3 else set())
+    problem = SimpleNamespace(start=np.zeros(6), goal=np.ones(3), goal_joints=np.full(6, 0.3))
+    recording = Recording()
+    path, held, close = optimal.solve_clear(problem, recording)
+    calls = recording.calls
+    assert [c.penalty for c in calls] == [*optimal.JOINT_PENALTIES, 0.0, 0.0, 0.0, *optimal.JOINT_PENALTIES, 0.0]
+    assert [c.elastic for c in calls] == [False, False, False, False, True, False, False, False]
+    assert calls[5].guess is None and calls[5].pairs == {2} and calls[7].guess.name == 7
+    assert path.success and path.name == 8 and held == {2} and close == set()
+
+
 def test_a_miss_names_the_least_reactionless_direction_when_the_error_lies_along_it():
     """bracket_evidence: J N's least singular direction at the last knot, named only when it is near singular
     and most of the error left lies along it."""
