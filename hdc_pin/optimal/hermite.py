@@ -79,6 +79,8 @@ class HermitePath:
         goal_error: End-effector distance to the goal at the last knot, attitude held [m].
         violation: Largest violation of the NLP's constraints at the returned point (scaled
             reactionless rows, goal rows [m], chord and clearance rows) [mixed units].
+        slack: An elastic solve's clearance slack ``sigma`` [m]: how far the held clearance rows
+            fall short (0 but in ``solve(elastic=True)``).
     """
 
     success: bool
@@ -90,9 +92,13 @@ class HermitePath:
     solve_time: float
     goal_error: float = 0.0
     violation: float = 0.0
+    slack: float = 0.0
 
     def failure(self) -> str:
-        """IPOPT's status with the evidence of a miss: the constraint violation and the goal distance."""
+        """IPOPT's status with the evidence of a miss: the constraint violation and the goal distance (an
+        elastic solve that converged with the held clearance short: by how much)."""
+        if self.status == "Solve_Succeeded" and self.slack > GOAL_TOL:
+            return f"IPOPT converged only with the held clearance rows {self.slack:.2g} m short, an elastic solve; end effector {self.goal_error:.3g} m from the goal"
         return f"{self.status}; largest constraint violation {self.violation:.2g}, end effector {self.goal_error:.3g} m from the goal"
 
     def dense(self, per_interval: int = 4) -> np.ndarray:
@@ -311,5 +317,5 @@ class HermiteOptimizer:
         violation = float(max(0.0, sigma, np.max(lbg - g, initial=0.0), np.max(g - ubg, initial=0.0)))
         success = stats["return_status"] == "Solve_Succeeded" and missed <= GOAL_TOL and sigma <= GOAL_TOL
         return HermitePath(
-            success, joints, rates, arc, stats["return_status"], int(stats["iter_count"]), time.perf_counter() - t0, error, violation
+            success, joints, rates, arc, stats["return_status"], int(stats["iter_count"]), time.perf_counter() - t0, error, violation, sigma
         )
