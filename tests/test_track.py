@@ -225,7 +225,6 @@ def test_an_elastic_re_solve_leaves_the_collisions_a_hard_one_cannot(ur5):
     assert elastic.goal_error <= 1e-6 and not colliding_pairs(goal, elastic.dense(8))
 
 
-
 def test_an_elastic_solve_short_of_its_clearance_says_by_how_much():
     """HermitePath.failure: IPOPT converged but the elastic slack is left (the held clearance rows short)
     reads as that, not as IPOPT's status alone; any other miss keeps the status and the violation."""
@@ -236,6 +235,7 @@ def test_an_elastic_solve_short_of_its_clearance_says_by_how_much():
     assert "held clearance rows 0.013 m short" in short.failure() and "elastic" in short.failure()
     infeasible = HermitePath(False, joints, rates, 1.0, "Infeasible_Problem_Detected", 40, 0.2, goal_error=0.0, violation=0.59)
     assert infeasible.failure().startswith("Infeasible_Problem_Detected; largest constraint violation 0.59")
+
 
 def test_the_damped_polish_alone_closes_a_sequence_that_ends_short(ur5):
     """With no Gauss-Newton step (``iterations=0``), the damped steps on a Broyden-updated Jacobian

@@ -98,7 +98,10 @@ class HermitePath:
         """IPOPT's status with the evidence of a miss: the constraint violation and the goal distance (an
         elastic solve that converged with the held clearance short: by how much)."""
         if self.status == "Solve_Succeeded" and self.slack > GOAL_TOL:
-            return f"IPOPT converged only with the held clearance rows {self.slack:.2g} m short, an elastic solve; end effector {self.goal_error:.3g} m from the goal"
+            return (
+                f"IPOPT converged only with the held clearance rows {self.slack:.2g} m short, an elastic solve; "
+                f"end effector {self.goal_error:.3g} m from the goal"
+            )
         return f"{self.status}; largest constraint violation {self.violation:.2g}, end effector {self.goal_error:.3g} m from the goal"
 
     def dense(self, per_interval: int = 4) -> np.ndarray:

@@ -296,7 +296,7 @@ class _Sensitivity:
 
     def __init__(self, problem: Problem, eps: float, goal: PolishGoal | None = None) -> None:
         self.problem, self.eps, self.rollouts = problem, eps, 0
-        self.goal = goal if goal is not None else PolishGoal(np.asarray(problem.goal, dtype=float))
+        self.goal = goal if goal is not None else PolishGoal.of(problem)
 
     def __call__(self, codes: Sequence[int], x: np.ndarray, first: int = 0) -> np.ndarray | None:
         """(m, M) columns ``first`` .. ``M - 1`` (the earlier ones zero; ``m`` the residual's size),
