@@ -171,3 +171,19 @@ def test_another_goal_of_a_manoeuvre_problem_is_no_manoeuvre():
     assert point.base_rotation is None and point.goal_joints is None and point.task.goal.kind == "position"
     joints = turned.with_joint_goal(problem.start + 0.1)
     assert joints.base_rotation is None and joints.task.goal.kind == "joints"
+
+
+def test_a_manoeuvre_split_into_runs_turns_the_base_by_their_product(tmp_path, monkeypatch):
+    """A closed manoeuvre made as ``k`` runs of one loop (each turning the base by ``R_cmd^(1/k)``): the runs
+    chain, and verify's replay of the whole plan measures the commanded turn."""
+    monkeypatch.setattr("hdc_pin.search.manoeuvre.SPLITS", (8,))
+    out = tmp_path / "runs.json"
+    assert main(["plan", str(PAPER_SCENARIO), "--base-rpy", f"0,0,{TURN!r}", "--out", str(out), "--quiet"]) == 0
+    doc = json.loads(out.read_text())
+    assert doc["result"]["status"] == "reached" and doc["result"]["closure"]["runs"] == 8
+    plan = load_plan(out)
+    back = np.flatnonzero(np.all(np.abs(plan.joints_path - plan.start) <= 1e-12, axis=1))
+    assert len(back) >= 9  # the start, and the end of every run
+    report = replay_plan(plan).report
+    assert report["goal_reached"] and report["base_rotation_error"] <= 1e-6 and report["attitude_deviation_max"] <= 1e-8
+    assert abs(report["base_rpy_final"][2] - TURN) <= 1e-6

@@ -25,7 +25,7 @@ primitives: a primitive holds the attitude by construction and cannot turn it.
    they start clearer); a loop that dips below the limits' margin between the
    NLP's limit points is solved again with the bounds moved in.
 5. **Split**: a closed manoeuvre (the arm back at its start) that no loop
-   makes is tried as 2, then 4 runs of one loop for ``R_cmd^(1/k)``
+   makes is tried as 2, 4, then 8 runs of one loop for ``R_cmd^(1/k)``
    (:data:`SPLITS`): a loop from and to the same joints turns the base by the
    same holonomy ``H`` each run, so ``k`` runs turn it by ``H^k``.
 
@@ -48,7 +48,9 @@ from .optimal import _arm_key, cached, chain_for, colliding_pairs
 
 #: A closed manoeuvre no single loop makes is split into this many runs of one loop (1: not split):
 #: each run turns the base by the same ``R_cmd^(1/k)``, as it starts and ends at the same joints.
-SPLITS = (1, 2, 4)
+#: Smaller loops keep clearer of the bus: the Panda's 30 deg about x and y have no clear loop in
+#: 1, 2 or 4 runs, and are 8 runs of a 3.75 deg loop (about x, the loop its 15 deg plan runs 4 times).
+SPLITS = (1, 2, 4, 8)
 #: The clearance-held rounds start from circles run this many times.
 CLEARANCE_REPEATS = (2, 3)
 #: Points of ``s`` the joint step between samples is measured on.
