@@ -480,6 +480,7 @@ def terminal_progress(stream=None, interval: float = 0.5) -> Callable[[int, floa
     def report(evaluations: int, error: float, elapsed: float) -> None:
         if elapsed - last[0] >= interval:
             last[0] = elapsed
-            print(f"  best error {error:.3e} m   evaluations {evaluations:6d}   elapsed {elapsed:6.2f} s", file=stream, flush=True)
+            best = f"{error:.3e} m" if math.isfinite(error) else "-"  # none yet: an optimiser stage's heartbeat
+            print(f"  best error {best}   evaluations {evaluations:6d}   elapsed {elapsed:6.2f} s", file=stream, flush=True)
 
     return report

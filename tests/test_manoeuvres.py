@@ -187,3 +187,19 @@ def test_a_manoeuvre_split_into_runs_turns_the_base_by_their_product(tmp_path, m
     report = replay_plan(plan).report
     assert report["goal_reached"] and report["base_rotation_error"] <= 1e-6 and report["attitude_deviation_max"] <= 1e-8
     assert abs(report["base_rpy_final"][2] - TURN) <= 1e-6
+
+
+def test_a_manoeuvre_reports_progress_while_it_optimises():
+    """A manoeuvre makes no rollouts, so its progress is the optimiser stage's heartbeat after each solve."""
+    import io
+
+    from hdc_pin.planner import plan, terminal_progress
+
+    calls = []
+    problem = Problem(load_task(PAPER_SCENARIO)).with_base_goal([0.0, 0.0, TURN])
+    result = plan(problem, progress=lambda evaluations, error, elapsed: calls.append((evaluations, error, elapsed)))
+    assert result.reached and calls
+    assert all(b[2] >= a[2] for a, b in zip(calls, calls[1:]))  # elapsed never goes back
+    stream = io.StringIO()
+    terminal_progress(stream, interval=0.0)(0, math.inf, 1.5)  # no best error yet: a dash, not "inf m"
+    assert "best error -" in stream.getvalue() and "elapsed   1.50 s" in stream.getvalue()

@@ -100,6 +100,12 @@ class SearchContext:
         """Seconds since the search started."""
         return time.perf_counter() - self.start_time
 
+    def heartbeat(self) -> None:
+        """Call :attr:`progress` with the best error so far: the stages whose work is optimiser solves, not
+        rollouts (optimal, continuous, manoeuvre), call it after each solve, so a long run shows it is alive."""
+        if self.progress is not None:
+            self.progress(self.ledger.evaluations, self.best_error, self.elapsed)
+
     def evaluate(self, c: Sequence[int], x: np.ndarray) -> Evaluation:
         """One rollout of ``(c, x)``, memoised and counted.
 

@@ -117,6 +117,7 @@ def plan_continuous(ctx: SearchContext, deadline: float | None = None) -> Contin
         _, path, _, still_close = timed_solve(
             problem, options, intervals, stages, guess=converged if goal_joints is not None else None, deadline=deadline
         )
+        ctx.heartbeat()
         t1 = time.perf_counter()
         if not path.success:
             why.append(f"the trajectory optimiser did not converge at {intervals} intervals ({path.failure()})")

@@ -198,6 +198,7 @@ def _attempt(ctx: SearchContext, outcome: ManoeuvreOutcome, rotation: np.ndarray
             if deadline is not None and time.perf_counter() > deadline:
                 break
             solved.append(nlp.solve(phi0, phi1, q_part, guess, lower, upper, name + (", clearance held" if held else ""), accuracy=accuracy))
+            ctx.heartbeat()
         stages["optimiser"] = stages.get("optimiser", 0.0) + time.perf_counter() - t0
         converged = sorted((s for s in solved if s.success), key=lambda s: s.energy)
         if not converged and solved:

@@ -348,6 +348,7 @@ def plan_optimal(ctx: SearchContext, deadline: float | None = None) -> OptimalOu
             break
         outcome.intervals = intervals
         optimizer, path, held, still_close = timed_solve(problem, options, intervals, stages, deadline=deadline)
+        ctx.heartbeat()
         t1 = time.perf_counter()
         if not path.success:
             outcome.reason = f"the trajectory optimiser did not converge at {intervals} intervals ({path.failure()}{bracket_evidence(problem, optimizer, path)})"
@@ -358,6 +359,7 @@ def plan_optimal(ctx: SearchContext, deadline: float | None = None) -> OptimalOu
             if past(deadline):
                 return None
             renewed = solve_clear(problem, optimizer, start=phi, guess=guess, held=held, deadline=deadline)[0]
+            ctx.heartbeat()
             return renewed.dense(KNOTS_PER_INTERVAL) if renewed.success else None
 
         knots = path.dense(KNOTS_PER_INTERVAL)
@@ -379,6 +381,7 @@ def plan_optimal(ctx: SearchContext, deadline: float | None = None) -> OptimalOu
                 damped=damped, deadline=deadline,
             )
             ctx.ledger.note("optimal_rollouts", polished.rollouts)
+            ctx.heartbeat()
             segments = [s for s in polished.segments if s.duration > 0]
             e = ctx.answer(point_key([s.primitive for s in segments], [s.duration for s in segments]))
             if e.first_collision is None or not polished.damped_steps:
