@@ -91,8 +91,7 @@ class _MadsBlackbox:
 
     def callback(self, progress: MadsProgress) -> bool:
         ctx = self.ctx
-        if ctx.progress is not None:  # a heartbeat; the printer throttles itself
-            ctx.progress(ctx.ledger.evaluations, ctx.best_error, ctx.elapsed)
+        ctx.heartbeat()  # the printer throttles itself
         if ctx.best_error < 0.9 * self.reference[1]:
             self.reference = (ctx.ledger.evaluations, ctx.best_error)
         if ctx.ledger.exhausted:

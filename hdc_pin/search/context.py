@@ -101,8 +101,9 @@ class SearchContext:
         return time.perf_counter() - self.start_time
 
     def heartbeat(self) -> None:
-        """Call :attr:`progress` with the best error so far: the stages whose work is optimiser solves, not
-        rollouts (optimal, continuous, manoeuvre), call it after each solve, so a long run shows it is alive."""
+        """Call :attr:`progress` with the best error so far (a heartbeat): MADS after each of its iterations,
+        and the stages whose work is optimiser solves, not rollouts (optimal, continuous, manoeuvre), after
+        each solve, so a long run shows it is alive."""
         if self.progress is not None:
             self.progress(self.ledger.evaluations, self.best_error, self.elapsed)
 
